@@ -52,7 +52,14 @@ def test_quantised_sensors_keep_a_car_at_rest_exactly():
     sensors = SensorChain(np.zeros(ny), np.zeros(ny), quant)
     raw = Engine(e.plant, e.controller, e.segments, e.inputs, sensors).run(setup.grid)
     assert np.abs(raw.rows[:, :12]).max() < 1e-15
-    assert np.abs(e.derivative(e.initial_state())).max() == 0.0
+    dX = e.derivative(e.initial_state())
+    nm = e.plant.n_magnets
+    assert np.abs(dX[:12]).max() == 0.0  # no force, no motion at the working point
+    # the flux rates are a rounding residual of Θ(Φ0) = 0 (fused multiply-adds), the same
+    # in every magnet, so they cannot unbalance the car
+    flux_rate = dX[12 : 12 + nm]
+    assert np.abs(flux_rate).max() < 1e-12 * e.plant.flux0
+    assert np.all(flux_rate == flux_rate[0])
 
 
 def test_force_at_O_along_x_moves_only_x():

@@ -681,7 +681,9 @@ class OutputLayout:
 _W_DELTA, _W_DDELTA, _W_THETA, _W_CUR, _W_FORCE, _W_FC, _W_UCMD, _W_UEFF = range(8)
 _B_MINV, _B_S, _B_I, _B_JUMP, _B_WIDTH = 0, 36, 42, 60, 96
 
-_FASTMATH = {"reassoc", "nsz", "arcp"}  # no "contract": an FMA would spoil exact cancellations
+# Fused multiply-adds ("contract") are allowed: the one place where they would break an
+# exact cancellation, the moments of mirror-image points, sums by sign (_add_signed).
+_FASTMATH = {"reassoc", "nsz", "arcp", "contract"}
 _JIT = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
 _INLINE = {"cache": True, "error_model": "numpy", "inline": "always"}
 
@@ -712,12 +714,22 @@ def _sincos(x):
 
 
 @njit(**_INLINE)
-def _amplifier(u, i, c):
-    """Coil voltage delivered for a command u [V] at current i [A]."""
-    umax = c[_C_UMAX]
-    imax = c[_C_IMAX]
-    slope = c[_C_SLOPE]
-    r = c[_C_RES]
+def _add_signed(pos, neg, x):
+    """(pos, neg) with x added to the sum of its sign.
+
+    Mirror-image points contribute x and −x exactly; summed apart, they cancel exactly in
+    pos + neg whatever order or fused multiply-add the compiler chose for the rest.
+    """
+    return pos + max(x, 0.0), neg + min(x, 0.0)
+
+
+@njit(**_INLINE)
+def _amplifier(u, i, umax, imax, slope, r):
+    """Coil voltage [V] delivered for a command u [V] at current i [A].
+
+    ``umax`` voltage limit [V], ``imax`` current limit [A], ``slope`` foldback gain [V/A],
+    ``r`` coil resistance [Ω] (scalars, so that no parameter is re-read after a store).
+    """
     hi = r * i + slope * (imax - i)
     lo = r * i - slope * (imax + i)
     if u > hi:
@@ -732,11 +744,15 @@ def _amplifier(u, i, c):
 
 
 @njit(**_INLINE)
-def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q):
-    """Kinematics and magnet quantities at state X; Q = generalised magnet + contact force.
+def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full):
+    """Kinematics and magnet quantities at state X.
 
-    Loops point by point (its rotation in registers), then over the point's axes and each
-    axis' magnets (``tix``: the CSR index of axes per point and magnets per axis).
+    Q[0:6] = generalised magnet + contact force, Q[6] = power into the contacts [W],
+    Q[7] = power the rails' motion feeds into the magnets [W]. Loops point by point (its
+    rotation in registers), then over the point's axes and each axis' magnets (``tix``: the
+    CSR index of axes per point and magnets per axis). ``full`` (a literal at each call, so
+    the branch compiles away): store every row of ``wm``; otherwise only the currents,
+    which is all the later RK4 stages need.
     """
     sa, ca = _sincos(X[2])
     sb, cb = _sincos(X[3])
@@ -768,6 +784,12 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q):
     q3 = 0.0
     q4 = 0.0
     q5 = 0.0
+    q2n = 0.0  # negative parts of the moments, see _add_signed
+    q3n = 0.0
+    q4n = 0.0
+    q5n = 0.0
+    p_contact = 0.0
+    p_rail = 0.0
     for p in range(npts):
         hs = geo[p, 3]
         if hs > 0:
@@ -789,7 +811,7 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q):
         u0 = X[0] + (c0 - r0)
         u1 = X[1] + (c1 - r1)
         u2 = b2 - r2
-        # ∂u/∂α = Rz·Ry·(e_x × a), ∂u/∂β = Rz·(e_y × b), ∂u/∂ψ = e_z × c
+        # ∂u/∂α = Rz·Ry·(e_x × a), ∂u/∂β = Rz·(e_y × b), ∂u/∂ψ = e_z × c (ψ = γ ± φ/2)
         da0 = cp * sb * a1 + sp * a2
         da1 = sp * sb * a1 - cp * a2
         da2 = cb * a1
@@ -798,26 +820,34 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q):
         db2 = -b0
         dp0 = -c1
         dp1 = c0
+        # velocity of the point, u̇ = (∂u/∂q) q̇
+        wp = v4 + 0.5 * hs * v5
+        w0 = v0 + da0 * v2 + db0 * v3 + dp0 * wp
+        w1 = v1 + da1 * v2 + db1 * v3 + dp1 * wp
+        w2 = da2 * v2 + db2 * v3
+        # net magnet + contact force on the point, accumulated over its axes
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
         for a in range(tix[p], tix[p + 1]):
             gr = npts + a
             n0 = geo[gr, 0]
             n1 = geo[gr, 1]
             n2 = geo[gr, 2]
-            g2 = n0 * da0 + n1 * da1 + n2 * da2
-            g3 = n0 * db0 + n1 * db1 + n2 * db2
-            g4 = n0 * dp0 + n1 * dp1
-            g5 = 0.5 * hs * g4
             nu = n0 * u0 + n1 * u1 + n2 * u2
-            vel = n0 * v0 + n1 * v1 + g2 * v2 + g3 * v3 + g4 * v4 + g5 * v5
+            vel = n0 * w0 + n1 * w1 + n2 * w2
             net = 0.0
             for e in range(tix[o_ax + a], tix[o_ax + a + 1]):
                 j = tix[o_mag + e]
                 sg = mag[j, 1]
                 dl = d0 - sg * nu
-                ddl = -sg * vel
+                ddl_car = -sg * vel
+                ddl = ddl_car
+                rail_rate = 0.0
                 if has_rail:
                     dl += d_in[row, stage, j]
-                    ddl += dd_in[row, stage, j]
+                    rail_rate = dd_in[row, stage, j]
+                    ddl += rail_rate
                 phi = X[12 + j]
                 th = phi * (rm_pm + rm_gap * dl) - th_pm
                 f = phi * phi * inv_mu0a
@@ -832,24 +862,34 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q):
                     if fcj < 0.0:
                         fcj = 0.0
                 net += sg * (f - fcj)
-                wm[_W_DELTA, j] = dl
-                wm[_W_DDELTA, j] = ddl
-                wm[_W_THETA, j] = th
+                p_contact += fcj * ddl_car
+                p_rail += f * rail_rate
                 wm[_W_CUR, j] = th * inv_n
-                wm[_W_FORCE, j] = f
-                wm[_W_FC, j] = fcj
-            q0 += net * n0
-            q1 += net * n1
-            q2 += net * g2
-            q3 += net * g3
-            q4 += net * g4
-            q5 += net * g5
+                if full:
+                    wm[_W_DELTA, j] = dl
+                    wm[_W_DDELTA, j] = ddl
+                    wm[_W_THETA, j] = th
+                    wm[_W_FORCE, j] = f
+                    wm[_W_FC, j] = fcj
+            f0 += net * n0
+            f1 += net * n1
+            f2 += net * n2
+        # generalised force: Q = (∂u/∂q)ᵀ f
+        q0 += f0
+        q1 += f1
+        q2, q2n = _add_signed(q2, q2n, f0 * da0 + f1 * da1 + f2 * da2)
+        q3, q3n = _add_signed(q3, q3n, f0 * db0 + f1 * db1 + f2 * db2)
+        g4 = f0 * dp0 + f1 * dp1
+        q4, q4n = _add_signed(q4, q4n, g4)
+        q5, q5n = _add_signed(q5, q5n, 0.5 * hs * g4)
     Q[0] = q0
     Q[1] = q1
-    Q[2] = q2
-    Q[3] = q3
-    Q[4] = q4
-    Q[5] = q5
+    Q[2] = q2 + q2n
+    Q[3] = q3 + q3n
+    Q[4] = q4 + q4n
+    Q[5] = q5 + q5n
+    Q[6] = p_contact
+    Q[7] = p_rail
 
 
 @njit(**_INLINE)
@@ -861,6 +901,13 @@ def _measure(wm, pairs, d0, y, o):
         y[o + k] = d0 - wm[_W_DELTA, jp]
         y[o + npair + k] = -wm[_W_DDELTA, jp]
         y[o + 2 * npair + k] = wm[_W_THETA, jp] - wm[_W_THETA, pairs[k, 1]]
+
+
+@njit(**_INLINE)
+def _magnet_commands(Upair, mag, wm):
+    """wm[_W_UCMD] = each magnet's voltage command [V] from the pair voltages Upair [V]."""
+    for j in range(mag.shape[0]):
+        wm[_W_UCMD, j] = mag[j, 3] * Upair[int(mag[j, 2])]
 
 
 @njit(**_INLINE)
@@ -891,27 +938,21 @@ def _finish(
         _measure(wm, pairs, c[_C_DELTA0], v, nxc)
         for k in range(npair):
             Upair[k] = _row_dot(ctl, nxc + k, v)
+        _magnet_commands(Upair, mag, wm)
     inv_n = 1.0 / c[_C_TURNS]
     res = c[_C_RES]
+    umax = c[_C_UMAX]
+    imax = c[_C_IMAX]
+    slope = c[_C_SLOPE]
     p_in = 0.0
     p_coil = 0.0
-    p_rail = 0.0
-    p_contact = 0.0
     for j in range(nmag):
-        u = mag[j, 3] * Upair[int(mag[j, 2])]
         i = wm[_W_CUR, j]
-        ue = _amplifier(u, i, c)
-        wm[_W_UCMD, j] = u
+        ue = _amplifier(wm[_W_UCMD, j], i, umax, imax, slope, res)
         wm[_W_UEFF, j] = ue
         K[kr, 12 + j] = (ue - res * i) * inv_n
         p_in += ue * i
         p_coil += res * i * i
-        if has_rail:
-            ddj = dd_in[row, stage, j]
-            p_rail += wm[_W_FORCE, j] * ddj
-            p_contact += wm[_W_FC, j] * (wm[_W_DDELTA, j] - ddj)
-        else:
-            p_contact += wm[_W_FC, j] * wm[_W_DDELTA, j]
     if continuous:
         for k in range(npair):
             ue_p = wm[_W_UEFF, pairs[k, 0]]
@@ -982,9 +1023,9 @@ def _finish(
     K[kr, iacc + 1] = p_coil
     K[kr, iacc + 2] = p_ext
     K[kr, iacc + 3] = p_damp
-    K[kr, iacc + 4] = p_contact
+    K[kr, iacc + 4] = Q[6]
     K[kr, iacc + 5] = p_gyro
-    K[kr, iacc + 6] = p_rail
+    K[kr, iacc + 6] = Q[7]
 
 
 @njit(**_INLINE)
@@ -1023,9 +1064,13 @@ def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, v
             s += ctl[nxc + k, e] * v[e]
         Upair[k] = s
     saturated = False
+    umax = c[_C_UMAX]
+    imax = c[_C_IMAX]
+    slope = c[_C_SLOPE]
+    res = c[_C_RES]
     for k in range(npair):
-        up = _amplifier(Upair[k], wm[_W_CUR, pairs[k, 0]], c)
-        un = _amplifier(-Upair[k], wm[_W_CUR, pairs[k, 1]], c)
+        up = _amplifier(Upair[k], wm[_W_CUR, pairs[k, 0]], umax, imax, slope, res)
+        un = _amplifier(-Upair[k], wm[_W_CUR, pairs[k, 1]], umax, imax, slope, res)
         du = 0.5 * (up - un) - Upair[k]
         v[nxc + ny + k] = du
         if du != 0.0:
@@ -1041,10 +1086,13 @@ def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, v
 @njit(**_INLINE)
 def _stage(
     X, qext, d_in, dd_in, row, stage, has_rail, continuous, ixc, nxc, iacc, Upair, ctl,
-    geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, kr,
+    geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, kr, full,
 ):  # fmt: skip
-    """Full right-hand side K[kr] = f(X) (continuous controller inside, digital held)."""
-    _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q)
+    """Full right-hand side K[kr] = f(X) (continuous controller inside, digital held).
+
+    ``full``: fill every row of ``wm`` (the continuous controller measures from them).
+    """
+    _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full)
     _finish(
         X, qext, dd_in, row, stage, has_rail, continuous, ixc, nxc, iacc, Upair, ctl, mag,
         pairs, c, snz, body, seg, wm, Q, v, K, kr,
@@ -1080,7 +1128,7 @@ def _chunk(
     ny = 3 * npair
     # work arrays (allocated once per chunk)
     wm = np.zeros((8, nmag))
-    Q = np.zeros(6)
+    Q = np.zeros(8)
     y = np.zeros(ny)
     vw = np.zeros(max(nxc, xc.shape[0]) + ny + npair)
     K = np.zeros((4, nx))  # RK4 stage derivatives
@@ -1112,7 +1160,7 @@ def _chunk(
         istate[_I_SEG] = seg
         st0 = 0 if it < n_steps else 2
         # stage 1 (state at t_k)
-        _magnets(X, d_in, dd_in, row, st0, has_rail, geo, mag, c, tix, wm, Q)
+        _magnets(X, d_in, dd_in, row, st0, has_rail, geo, mag, c, tix, wm, Q, True)
         gmin = wm[_W_DELTA, 0]
         for j in range(nmag):
             if wm[_W_DELTA, j] < gmin:
@@ -1124,6 +1172,7 @@ def _chunk(
             _measure(wm, pairs, c[_C_DELTA0], y, 0)
             srow = sample_idx - sample0 if has_noise else 0
             _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, vw)
+            _magnet_commands(Upair, mag, wm)
         _finish(
             X, qext, dd_in, row, st0, has_rail, continuous, ixc, nxc, iacc, Upair, ctl,
             mag, pairs, c, snz, body_all, seg, wm, Q, vw, K, 0,
@@ -1190,7 +1239,7 @@ def _chunk(
             _stage(
                 Xs, qext, d_in, dd_in, row, 2 if kr == 3 else 1, has_rail, continuous, ixc,
                 nxc, iacc, Upair, ctl, geo, mag, pairs, c, snz, body_all, seg, tix, wm, Q, vw,
-                K, kr,
+                K, kr, continuous,
             )  # fmt: skip
         total = 0.0
         for m in range(nx):
@@ -1252,13 +1301,15 @@ def rhs_once(
     ixc = 12 + mag.shape[0]
     iacc = ixc + (nxc if continuous else 0)
     wm = np.zeros((8, mag.shape[0]))
-    Q = np.zeros(6)
+    Q = np.zeros(8)
     v = np.zeros(nxc + ny + npair)
     K = np.zeros((4, nx))
     U = Upair.copy()
+    if not continuous:
+        _magnet_commands(U, mag, wm)
     _stage(
         X, qext, d_in, dd_in, 0, 0, has_rail, continuous, ixc, nxc if continuous else 0, iacc,
-        U, ctl, geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, 0,
+        U, ctl, geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, 0, True,
     )  # fmt: skip
     return K[0].copy(), wm.copy(), U
 
