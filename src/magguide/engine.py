@@ -1034,7 +1034,8 @@ def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, v
 
     ``sens`` (3, ny): first-order filter coefficient and quantisation step per channel, and
     ``sens[2, 0] > 0`` if any filter or quantisation is on; ``v`` the work vector
-    (x_c, y, U_sat − U).
+    (x_c, y). The anti-windup term Bw (U_sat − U) is added only for pairs whose amplifiers
+    limit.
     """
     ny = y.shape[0]
     nxc = xc.shape[0]
@@ -1057,13 +1058,16 @@ def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, v
     else:  # ideal sensors
         for m in range(ny):
             v[nxc + m] = y[m]
+    # one pass over all rows: x_c(k+1) without anti-windup (v holds x_c(k)) and U
     nout = nxc + ny
-    for k in range(npair):
+    for r in range(nxc + npair):
         s = 0.0
         for e in range(nout):
-            s += ctl[nxc + k, e] * v[e]
-        Upair[k] = s
-    saturated = False
+            s += ctl[r, e] * v[e]
+        if r < nxc:
+            xc[r] = s
+        else:
+            Upair[r - nxc] = s
     umax = c[_C_UMAX]
     imax = c[_C_IMAX]
     slope = c[_C_SLOPE]
@@ -1072,15 +1076,9 @@ def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, v
         up = _amplifier(Upair[k], wm[_W_CUR, pairs[k, 0]], umax, imax, slope, res)
         un = _amplifier(-Upair[k], wm[_W_CUR, pairs[k, 1]], umax, imax, slope, res)
         du = 0.5 * (up - un) - Upair[k]
-        v[nxc + ny + k] = du
-        if du != 0.0:
-            saturated = True
-    nv = nxc + ny + (npair if saturated else 0)  # the anti-windup columns only when needed
-    for m in range(nxc):
-        s = 0.0
-        for e in range(nv):
-            s += ctl[m, e] * v[e]
-        xc[m] = s
+        if du != 0.0:  # anti-windup, only while the pair's amplifiers limit
+            for m in range(nxc):
+                xc[m] += ctl[m, nout + k] * du
 
 
 @njit(**_INLINE)

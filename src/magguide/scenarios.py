@@ -411,11 +411,13 @@ class ResolvedScenario:
         columns += [(t >= start).astype(float) for start, _ in self._weights]
         if not columns:
             return np.zeros(t.shape + (6,))
-        units = np.array(list(self._unit_forces) + [w for _, w in self._weights])
-        # one (n, terms) @ (terms, 6) product instead of a (n, 6) temporary per term
-        return (np.stack(columns, axis=-1).reshape(-1, len(columns)) @ units).reshape(
-            t.shape + (6,)
-        )
+        units = list(self._unit_forces) + [w for _, w in self._weights]
+        # broadcast products, not a matrix product: BLAS would wake its worker threads, which
+        # then spin on the second core while the engine runs
+        out = columns[0][..., None] * units[0]
+        for column, unit in zip(columns[1:], units[1:], strict=True):
+            out += column[..., None] * unit
+        return out
 
     def rail_offsets(self, t: np.ndarray) -> None:
         """No rail-surface offsets in these load cases (straight, perfect rails)."""

@@ -168,8 +168,10 @@ def simulate(
 def run_setup(setup: Setup, progress: Callable[[float, float], None] | None = None) -> Results:
     """Run a prepared :class:`Setup` on the compiled engine."""
     grid = setup.grid
-    # short chunks only to report progress; otherwise few kernel calls
-    chunk_time = CHUNK_TIME if progress is not None else 8 * CHUNK_TIME
+    # short chunks to report progress; otherwise 0.5 s: few kernel calls, while the chunk's
+    # input arrays stay in cache and are reused by the allocator (a 2 s chunk faulted in
+    # ~7 MB of fresh pages per run: +1 ms of 18)
+    chunk_time = CHUNK_TIME if progress is not None else 2 * CHUNK_TIME
     chunk = max(1, int(round(chunk_time / grid.step)))
     cb = None if progress is None else (lambda t: progress(t, grid.duration))
     raw = setup.engine.run(grid, chunk_steps=chunk, progress=cb)
