@@ -938,7 +938,6 @@ def _finish(
         _measure(wm, pairs, c[_C_DELTA0], v, nxc)
         for k in range(npair):
             Upair[k] = _row_dot(ctl, nxc + k, v)
-        _magnet_commands(Upair, mag, wm)
     inv_n = 1.0 / c[_C_TURNS]
     res = c[_C_RES]
     umax = c[_C_UMAX]
@@ -948,7 +947,12 @@ def _finish(
     p_coil = 0.0
     for j in range(nmag):
         i = wm[_W_CUR, j]
-        ue = _amplifier(wm[_W_UCMD, j], i, umax, imax, slope, res)
+        if continuous:
+            u = mag[j, 3] * Upair[int(mag[j, 2])]
+            wm[_W_UCMD, j] = u
+        else:
+            u = wm[_W_UCMD, j]  # held between samples, set by _magnet_commands
+        ue = _amplifier(u, i, umax, imax, slope, res)
         wm[_W_UEFF, j] = ue
         K[kr, 12 + j] = (ue - res * i) * inv_n
         p_in += ue * i
