@@ -921,13 +921,14 @@ def _row_dot(A, r, v):
 
 @njit(**_INLINE)
 def _finish(
-    X, qext, dd_in, row, stage, has_rail, continuous, ixc, nxc, iacc, Upair, ctl,
-    mag, pairs, c, snz, body, seg, wm, Q, v, K, kr,
+    X, qext, row, stage, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz, body,
+    seg, wm, Q, v, K, kr,
 ):  # fmt: skip
     """Controller (continuous), amplifiers, coils, mechanics and power accumulators.
 
-    ``v`` is the controller's work vector (x_c, y, U_sat − U); the controller matrix is in
-    CSR form (ctl) with rows (x_c update, pair voltages).
+    ``v`` is the controller's work vector (x_c, y, U_sat − U); the controller matrix ``ctl``
+    is dense with rows (x_c update, pair voltages). ``Q`` comes from :func:`_magnets`
+    (generalised force, contact and rail power).
     """
     nmag = mag.shape[0]
     npair = pairs.shape[0]
@@ -1096,8 +1097,8 @@ def _stage(
     """
     _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full)
     _finish(
-        X, qext, dd_in, row, stage, has_rail, continuous, ixc, nxc, iacc, Upair, ctl, mag,
-        pairs, c, snz, body, seg, wm, Q, v, K, kr,
+        X, qext, row, stage, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz,
+        body, seg, wm, Q, v, K, kr,
     )  # fmt: skip
 
 
@@ -1176,8 +1177,8 @@ def _chunk(
             _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, vw)
             _magnet_commands(Upair, mag, wm)
         _finish(
-            X, qext, dd_in, row, st0, has_rail, continuous, ixc, nxc, iacc, Upair, ctl,
-            mag, pairs, c, snz, body_all, seg, wm, Q, vw, K, 0,
+            X, qext, row, st0, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz,
+            body_all, seg, wm, Q, vw, K, 0,
         )  # fmt: skip
         # events and extremes at t_k
         for j in range(nmag):
