@@ -904,10 +904,16 @@ def _measure(wm, pairs, d0, y, o):
 
 
 @njit(**_INLINE)
+def _magnet_command(Upair, mag, j):
+    """Voltage command [V] of magnet j from the pair voltages Upair [V]."""
+    return mag[j, 3] * Upair[int(mag[j, 2])]
+
+
+@njit(**_INLINE)
 def _magnet_commands(Upair, mag, wm):
-    """wm[_W_UCMD] = each magnet's voltage command [V] from the pair voltages Upair [V]."""
+    """wm[_W_UCMD] = every magnet's voltage command [V] (held between digital samples)."""
     for j in range(mag.shape[0]):
-        wm[_W_UCMD, j] = mag[j, 3] * Upair[int(mag[j, 2])]
+        wm[_W_UCMD, j] = _magnet_command(Upair, mag, j)
 
 
 @njit(**_INLINE)
@@ -948,8 +954,8 @@ def _finish(
     p_coil = 0.0
     for j in range(nmag):
         i = wm[_W_CUR, j]
-        if continuous:
-            u = mag[j, 3] * Upair[int(mag[j, 2])]
+        if continuous:  # formed here: a separate pass over wm cost the kernel 15 %
+            u = _magnet_command(Upair, mag, j)
             wm[_W_UCMD, j] = u
         else:
             u = wm[_W_UCMD, j]  # held between samples, set by _magnet_commands
