@@ -45,6 +45,23 @@ def load_average() -> str:
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
+def _row(
+    case: str, simulated: float, engine: list[float], total: list[float]
+) -> dict[str, float | str]:
+    """Best and median wall times [s] of one case and their real-time factors."""
+    best, median = min(engine), float(np.median(engine))
+    return {
+        "case": case,
+        "simulated": simulated,
+        "engine": best,
+        "engine_median": median,
+        "total": min(total),
+        "x_engine": simulated / best,
+        "x_engine_median": simulated / median,
+        "x_total": simulated / min(total),
+    }
+
+
 def bench(repeat: int, height: float, speed: float) -> list[dict[str, float | str]]:
     """Best-of-``repeat`` timings of every case on one run and one set of rails."""
     p = default_params().with_overrides({"travel": {"height": height, "speed": speed}})
@@ -62,35 +79,14 @@ def bench(repeat: int, height: float, speed: float) -> list[dict[str, float | st
             run = simulate_travel(p, profile=prof, rails=rails, **kw)
             total.append(time.perf_counter() - t0)
             engine.append(run.wall_time)
-        rows.append(
-            {
-                "case": f"magnetic, {name}",
-                "simulated": run.simulated_time,
-                "engine": min(engine),
-                "engine_median": float(np.median(engine)),
-                "total": min(total),
-                "x_engine": run.simulated_time / min(engine),
-                "x_engine_median": run.simulated_time / float(np.median(engine)),
-                "x_total": run.simulated_time / min(total),
-            }
-        )
+        rows.append(_row(f"magnetic, {name}", run.simulated_time, engine, total))
     total = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         run = simulate_roller_travel(p, profile=prof, rails=rails)
         total.append(time.perf_counter() - t0)
-    rows.append(
-        {
-            "case": "roller guides",
-            "simulated": run.simulated_time,
-            "engine": min(total),
-            "engine_median": float(np.median(total)),
-            "total": min(total),
-            "x_engine": run.simulated_time / min(total),
-            "x_engine_median": run.simulated_time / float(np.median(total)),
-            "x_total": run.simulated_time / min(total),
-        }
-    )
+    # the roller model has no separate engine: its engine time is the whole call
+    rows.append(_row("roller guides", run.simulated_time, total, total))
     return rows
 
 
