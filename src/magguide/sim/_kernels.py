@@ -475,33 +475,151 @@ def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, v
 
 @njit(**_INLINE)
 def _stage(
-    X, qext, d_in, dd_in, row, stage, has_rail, continuous, ixc, nxc, iacc, Upair, ctl,
-    geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, kr, full,
+    model, X, qext, d_in, dd_in, row, stage, has_rail, continuous, ixc, nxc, iacc, Upair, seg,
+    wm, Q, v, K, kr, full,
 ):  # fmt: skip
     """Full right-hand side K[kr] = f(X) (continuous controller inside, digital held).
 
     ``full``: fill every row of ``wm`` (the continuous controller measures from them).
     """
-    _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full)
+    _magnets(
+        X, d_in, dd_in, row, stage, has_rail, model.geo, model.mag, model.consts, model.tix, wm,
+        Q, full,
+    )  # fmt: skip
     _finish(
-        X, qext, row, stage, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz,
-        body, seg, wm, Q, v, K, kr,
+        X, qext, row, stage, continuous, ixc, nxc, iacc, Upair, model.ctl, model.mag,
+        model.pairs, model.consts, model.snz, model.body, seg, wm, Q, v, K, kr,
     )  # fmt: skip
 
 
 @njit(**_INLINE)
-def _chunk(
-    continuous, X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail,
-    noise, has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events, tix,
+def _join_loads(X, seg, k, seg_start, body, qd):
+    """The mass segment of step k; when a load joins, q̇ ← jump·q̇ (M q̇ conserved)."""
+    while seg + 1 < seg_start.shape[0] and k >= seg_start[seg + 1]:
+        seg += 1
+        for m in range(6):
+            s = 0.0
+            for l in range(6):
+                s += body[seg, _B_JUMP + 6 * m + l] * X[6 + l]
+            qd[m] = s
+        for m in range(6):
+            X[6 + m] = qd[m]
+    return seg
+
+
+@njit(**_INLINE)
+def _gaps_open(wm):
+    """Whether every gap is > 0 (False also for a NaN gap)."""
+    gmin = wm[_W_DELTA, 0]
+    for j in range(wm.shape[1]):
+        if wm[_W_DELTA, j] < gmin:
+            gmin = wm[_W_DELTA, j]
+    return gmin > 0.0
+
+
+@njit(**_INLINE)
+def _track_events(k, wm, umax, backup, flags, extremes, events, istate):
+    """Touchdown and saturation transitions of step k, and the per-step extremes."""
+    for j in range(wm.shape[1]):
+        dl = wm[_W_DELTA, j]
+        uc = wm[_W_UCMD, j]
+        ue = wm[_W_UEFF, j]
+        ij = abs(wm[_W_CUR, j])
+        uclip = min(max(uc, -umax), umax)
+        state = 0
+        if dl < backup:
+            state |= 1
+        if abs(uc) > umax:
+            state |= 2
+        if abs(uclip - ue) > 1e-9 * umax:
+            state |= 4
+        if state != flags[j]:
+            for kind in range(3):
+                on = (state >> kind) & 1
+                if on != (flags[j] >> kind) & 1:
+                    ne = istate[_I_NEV]
+                    if ne < events.shape[0]:
+                        events[ne, 0] = k
+                        events[ne, 1] = j
+                        events[ne, 2] = kind
+                        events[ne, 3] = on
+                        istate[_I_NEV] = ne + 1
+                    else:
+                        istate[_I_DROPPED] += 1
+            flags[j] = state
+        if dl < extremes[0, j]:
+            extremes[0, j] = dl
+        if ij > extremes[1, j]:
+            extremes[1, j] = ij
+        if abs(ue) > extremes[2, j]:
+            extremes[2, j] = abs(ue)
+
+
+@njit(**_INLINE)
+def _write_row(out, r, X, wm, iacc, Upair):
+    """Output row r (the layout of :class:`~magguide.sim.layout.OutputLayout`)."""
+    nmag = wm.shape[1]
+    for m in range(12):
+        out[r, m] = X[m]
+    o = 12
+    for j in range(nmag):
+        out[r, o + j] = X[12 + j]
+        out[r, o + nmag + j] = wm[_W_DELTA, j]
+        out[r, o + 2 * nmag + j] = wm[_W_CUR, j]
+        out[r, o + 3 * nmag + j] = wm[_W_UEFF, j]
+        out[r, o + 4 * nmag + j] = wm[_W_FORCE, j]
+        out[r, o + 5 * nmag + j] = wm[_W_FC, j]
+    o += 6 * nmag
+    for m in range(N_ACC):
+        out[r, o + m] = X[iacc + m]
+    o += N_ACC
+    for m in range(Upair.shape[0]):
+        out[r, o + m] = Upair[m]
+
+
+@njit(**_INLINE)
+def _advance(
+    model, X, Xs, K, qext, d_in, dd_in, row, has_rail, continuous, ixc, nxc, iacc, Upair, seg,
+    wm, Q, v,
 ):  # fmt: skip
+    """RK4 from K[0] = f(X): stages 2..4 (midpoint, midpoint, end), then X ← X(t + h).
+
+    Returns whether the new state is finite.
+    """
+    h = model.consts[_C_STEP]
+    nx = X.shape[0]
+    for kr in range(1, 4):
+        coef = h if kr == 3 else 0.5 * h
+        for m in range(nx):
+            Xs[m] = X[m] + coef * K[kr - 1, m]
+        _stage(
+            model, Xs, qext, d_in, dd_in, row, 2 if kr == 3 else 1, has_rail, continuous, ixc,
+            nxc, iacc, Upair, seg, wm, Q, v, K, kr, continuous,
+        )  # fmt: skip
+    total = 0.0
+    for m in range(nx):
+        xn = X[m] + (h / 6.0) * (K[0, m] + 2.0 * K[1, m] + 2.0 * K[2, m] + K[3, m])
+        total += xn
+        X[m] = xn
+    return math.isfinite(total)  # a NaN or inf anywhere makes the sum non-finite
+
+
+@njit(**_INLINE)
+def _chunk(continuous, model, state, inputs, out):
     """Advance the steps of one chunk (and, if final, evaluate the outputs at its end).
 
-    ``grid`` (int64): k0, n_steps, final, n_sub, n_out, continuous, ixc, nxc, iacc, sample0;
-    the step h is ``c[_C_STEP]``; ``continuous`` is a compile-time constant (two kernels,
-    :func:`run_chunk_continuous` and :func:`run_chunk_digital`, so that the dead controller
-    path costs nothing). Returns the number of steps taken; ``istate`` carries the
-    mass segment, the status, the events recorded in this chunk and the dropped ones.
+    ``model``, ``state``, ``inputs``: :class:`~magguide.sim.layout.KernelModel`,
+    :class:`~magguide.sim.layout.KernelState`, :class:`~magguide.sim.layout.ChunkInputs`;
+    ``inputs.grid`` (int64): k0, n_steps, final, n_sub, n_out, continuous, ixc, nxc, iacc,
+    sample0; the step h is ``model.consts[_C_STEP]``. ``continuous`` is a compile-time
+    constant (two kernels, :func:`run_chunk_continuous` and :func:`run_chunk_digital`, so that
+    the dead controller path costs nothing). Returns the number of steps taken;
+    ``state.istate`` carries the mass segment, the status, the events recorded in this chunk
+    and the dropped ones.
     """
+    X, xc, Upair, yf, istate, flags, extremes, events = state
+    grid, qext, d_in, dd_in, has_rail, noise, has_noise = inputs
+    c = model.consts
     k0 = grid[0]
     n_steps = grid[1]
     final = grid[2] != 0
@@ -511,10 +629,9 @@ def _chunk(
     nxc = grid[7]
     iacc = grid[8]
     sample0 = grid[9]
-    h = c[_C_STEP]
     nx = X.shape[0]
-    nmag = mag.shape[0]
-    npair = pairs.shape[0]
+    nmag = model.mag.shape[0]
+    npair = model.pairs.shape[0]
     ny = 3 * npair
     # work arrays (allocated once per chunk)
     wm = np.zeros((8, nmag))
@@ -527,7 +644,6 @@ def _chunk(
     umax = c[_C_UMAX]
     backup = c[_C_BACKUP]
     seg = istate[_I_SEG]
-    nseg = seg_start.shape[0]
     n_total = n_steps + (1 if final else 0)
     taken = 0
     sub_count = k0 % n_sub
@@ -537,106 +653,37 @@ def _chunk(
     for it in range(n_total):
         k = k0 + it
         row = it if it < n_steps else n_steps - 1
-        # loads joining at this step boundary: M q̇ conserved
-        while seg + 1 < nseg and k >= seg_start[seg + 1]:
-            seg += 1
-            for m in range(6):
-                s = 0.0
-                for l in range(6):
-                    s += body_all[seg, _B_JUMP + 6 * m + l] * X[6 + l]
-                qd_tmp[m] = s
-            for m in range(6):
-                X[6 + m] = qd_tmp[m]
+        seg = _join_loads(X, seg, k, model.seg_start, model.body, qd_tmp)
         istate[_I_SEG] = seg
         st0 = 0 if it < n_steps else 2
         # stage 1 (state at t_k)
-        _magnets(X, d_in, dd_in, row, st0, has_rail, geo, mag, c, tix, wm, Q, True)
-        gmin = wm[_W_DELTA, 0]
-        for j in range(nmag):
-            if wm[_W_DELTA, j] < gmin:
-                gmin = wm[_W_DELTA, j]
-        if not gmin > 0.0:
+        _magnets(
+            X, d_in, dd_in, row, st0, has_rail, model.geo, model.mag, c, model.tix, wm, Q, True
+        )
+        if not _gaps_open(wm):
             istate[_I_STATUS] = STATUS_GAP
             break
         if (not continuous) and sub_count == 0:
-            _measure(wm, pairs, c[_C_DELTA0], y, 0)
+            _measure(wm, model.pairs, c[_C_DELTA0], y, 0)
             srow = sample_idx - sample0 if has_noise else 0
-            _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, vw)
-            _magnet_commands(Upair, mag, wm)
+            _sample(
+                y, noise, srow, has_noise, model.sens, yf, xc, model.ctl, Upair, wm,
+                model.pairs, c, vw,
+            )  # fmt: skip
+            _magnet_commands(Upair, model.mag, wm)
         _finish(
-            X, qext, row, st0, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz,
-            body_all, seg, wm, Q, vw, K, 0,
+            X, qext, row, st0, continuous, ixc, nxc, iacc, Upair, model.ctl, model.mag,
+            model.pairs, c, model.snz, model.body, seg, wm, Q, vw, K, 0,
         )  # fmt: skip
-        # events and extremes at t_k
-        for j in range(nmag):
-            dl = wm[_W_DELTA, j]
-            uc = wm[_W_UCMD, j]
-            ue = wm[_W_UEFF, j]
-            ij = abs(wm[_W_CUR, j])
-            uclip = min(max(uc, -umax), umax)
-            state = 0
-            if dl < backup:
-                state |= 1
-            if abs(uc) > umax:
-                state |= 2
-            if abs(uclip - ue) > 1e-9 * umax:
-                state |= 4
-            if state != flags[j]:
-                for kind in range(3):
-                    on = (state >> kind) & 1
-                    if on != (flags[j] >> kind) & 1:
-                        ne = istate[_I_NEV]
-                        if ne < events.shape[0]:
-                            events[ne, 0] = k
-                            events[ne, 1] = j
-                            events[ne, 2] = kind
-                            events[ne, 3] = on
-                            istate[_I_NEV] = ne + 1
-                        else:
-                            istate[_I_DROPPED] += 1
-                flags[j] = state
-            if dl < extremes[0, j]:
-                extremes[0, j] = dl
-            if ij > extremes[1, j]:
-                extremes[1, j] = ij
-            if abs(ue) > extremes[2, j]:
-                extremes[2, j] = abs(ue)
+        _track_events(k, wm, umax, backup, flags, extremes, events, istate)
         if out_count == 0:
-            r = out_idx
-            for m in range(12):
-                out[r, m] = X[m]
-            o = 12
-            for j in range(nmag):
-                out[r, o + j] = X[12 + j]
-                out[r, o + nmag + j] = wm[_W_DELTA, j]
-                out[r, o + 2 * nmag + j] = wm[_W_CUR, j]
-                out[r, o + 3 * nmag + j] = wm[_W_UEFF, j]
-                out[r, o + 4 * nmag + j] = wm[_W_FORCE, j]
-                out[r, o + 5 * nmag + j] = wm[_W_FC, j]
-            o += 6 * nmag
-            for m in range(N_ACC):
-                out[r, o + m] = X[iacc + m]
-            o += N_ACC
-            for m in range(npair):
-                out[r, o + m] = Upair[m]
+            _write_row(out, out_idx, X, wm, iacc, Upair)
         if it >= n_steps:
             break
-        # stages 2..4: midpoint, midpoint, end
-        for kr in range(1, 4):
-            coef = h if kr == 3 else 0.5 * h
-            for m in range(nx):
-                Xs[m] = X[m] + coef * K[kr - 1, m]
-            _stage(
-                Xs, qext, d_in, dd_in, row, 2 if kr == 3 else 1, has_rail, continuous, ixc,
-                nxc, iacc, Upair, ctl, geo, mag, pairs, c, snz, body_all, seg, tix, wm, Q, vw,
-                K, kr, continuous,
-            )  # fmt: skip
-        total = 0.0
-        for m in range(nx):
-            xn = X[m] + (h / 6.0) * (K[0, m] + 2.0 * K[1, m] + 2.0 * K[2, m] + K[3, m])
-            total += xn
-            X[m] = xn
-        finite = math.isfinite(total)  # a NaN or inf anywhere makes the sum non-finite
+        finite = _advance(
+            model, X, Xs, K, qext, d_in, dd_in, row, has_rail, continuous, ixc, nxc, iacc,
+            Upair, seg, wm, Q, vw,
+        )  # fmt: skip
         taken += 1
         if not finite:
             istate[_I_STATUS] = STATUS_NONFINITE
@@ -653,41 +700,25 @@ def _chunk(
 
 
 @njit(**_JIT)
-def run_chunk_continuous(
-    X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail, noise,
-    has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events, tix,
-):  # fmt: skip
+def run_chunk_continuous(model, state, inputs, out):
     """:func:`_chunk` with the continuous controller integrated with the plant."""
-    return _chunk(
-        True, X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail,
-        noise, has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events,
-        tix,
-    )  # fmt: skip
+    return _chunk(True, model, state, inputs, out)
 
 
 @njit(**_JIT)
-def run_chunk_digital(
-    X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail, noise,
-    has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events, tix,
-):  # fmt: skip
+def run_chunk_digital(model, state, inputs, out):
     """:func:`_chunk` with the sampled controller (updated at the samples, output held)."""
-    return _chunk(
-        False, X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail,
-        noise, has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events,
-        tix,
-    )  # fmt: skip
+    return _chunk(False, model, state, inputs, out)
 
 
 @njit(**_JIT)
-def rhs_once(
-    continuous, X, qext, d_in, dd_in, has_rail, Upair, ctl, geo, mag, pairs, c, snz, body, seg,
-    tix,
-):  # fmt: skip
+def rhs_once(continuous, model, X, qext, d_in, dd_in, has_rail, Upair, seg):
     """One evaluation of the right-hand side (stage inputs row 0, stage 0); for tests."""
     nx = X.shape[0]
-    npair = pairs.shape[0]
+    mag = model.mag
+    npair = model.pairs.shape[0]
     ny = 3 * npair
-    nxc = ctl.shape[0] - npair
+    nxc = model.ctl.shape[0] - npair
     ixc = 12 + mag.shape[0]
     iacc = ixc + (nxc if continuous else 0)
     wm = np.zeros((8, mag.shape[0]))
@@ -698,8 +729,8 @@ def rhs_once(
     if not continuous:
         _magnet_commands(U, mag, wm)
     _stage(
-        X, qext, d_in, dd_in, 0, 0, has_rail, continuous, ixc, nxc if continuous else 0, iacc,
-        U, ctl, geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, 0, True,
+        model, X, qext, d_in, dd_in, 0, 0, has_rail, continuous, ixc, nxc if continuous else 0,
+        iacc, U, seg, wm, Q, v, K, 0, True,
     )  # fmt: skip
     return K[0].copy(), wm.copy(), U
 

@@ -73,6 +73,9 @@ from .layout import (
     N_ACC,
     STATUS_GAP,
     STATUS_OK,
+    ChunkInputs,
+    KernelModel,
+    KernelState,
     OutputLayout,
     RawRun,
     StepGrid,
@@ -138,7 +141,7 @@ class Engine:
         ``pair_voltages``: the held output of a digital controller [V] (ignored when the
         controller is continuous).
         """
-        p, ctrl = self.plant, self.controller
+        p = self.plant
         nm = p.n_magnets
         ts = np.full((1, 3), float(t))
         qext = np.ascontiguousarray(self.inputs.generalized_force(ts), dtype=float)
@@ -148,12 +151,10 @@ class Engine:
         else:
             d_in = np.ascontiguousarray(rail[0], dtype=float)
             dd_in = np.ascontiguousarray(rail[1], dtype=float)
-        geo, mag, pairs, snz = p.packed
         U = np.zeros(p.n_pairs) if pair_voltages is None else np.asarray(pair_voltages, float)
         dX, _, _ = rhs_once(
-            self.continuous, np.ascontiguousarray(X, dtype=float), qext, d_in, dd_in,
-            rail is not None, U, ctrl.packed, geo, mag, pairs, p.consts, snz,
-            self.segments.packed, segment, p.index,
+            self.continuous, self.kernel_model(), np.ascontiguousarray(X, dtype=float), qext,
+            d_in, dd_in, rail is not None, U, segment,
         )  # fmt: skip
         return dX
 
@@ -165,37 +166,89 @@ class Engine:
         X[12 : 12 + nm] = self.plant.flux0
         return X
 
-    def run(
-        self,
-        grid: StepGrid,
-        chunk_steps: int | None = None,
-        progress: Callable[[float], None] | None = None,
-    ) -> RawRun:
-        """Integrate over the grid; ``progress`` is called with the simulated time [s]."""
-        p, ctrl, seg, sens = self.plant, self.controller, self.segments, self.sensors
+    def kernel_model(self, step: float | None = None) -> KernelModel:
+        """The static arrays the kernels read (:class:`~magguide.sim.layout.KernelModel`).
+
+        ``step``: the RK step h [s] stored in the constants (default: the plant's, unset).
+        """
+        p, sens = self.plant, self.sensors
         assert sens is not None
+        geo, mag, pairs, snz = p.packed
+        consts = p.consts.copy()
+        if step is not None:
+            consts[_C_STEP] = step
+        processing = float(np.any(sens.filter_coefficient > 0) or np.any(sens.quantization > 0))
+        sens_arr = np.ascontiguousarray(
+            np.stack(
+                [sens.filter_coefficient, sens.quantization, np.full(p.n_measurements, processing)]
+            ),
+            dtype=float,
+        )
+        return KernelModel(
+            geo, mag, pairs, p.index, consts, snz, self.segments.start, self.segments.packed,
+            self.controller.packed, sens_arr,
+        )  # fmt: skip
+
+    def _kernel_state(self) -> KernelState:
+        """Initial state, controller and event buffers of a run."""
+        nm, ny = self.plant.n_magnets, self.plant.n_measurements
+        extremes = np.zeros((3, nm))
+        extremes[0] = np.inf
+        return KernelState(
+            X=self.initial_state(),
+            xc=np.zeros(0 if self.continuous else self.controller.n_states),
+            Upair=np.zeros(self.plant.n_pairs),
+            yf=np.zeros(ny),
+            istate=np.zeros(5, dtype=np.int64),
+            flags=np.zeros(nm, dtype=np.int64),
+            extremes=extremes,
+            events=np.zeros((EVENT_CAPACITY, 4), dtype=np.int64),
+        )
+
+    def _chunk_inputs(
+        self, grid: StepGrid, k0: int, n: int, final: bool, rng: np.random.Generator
+    ) -> ChunkInputs:
+        """Stage inputs, noise rows and the grid vector of the steps k0 .. k0+n−1."""
+        nm, ny = self.plant.n_magnets, self.plant.n_measurements
+        sens = self.sensors
+        assert sens is not None
+        ts = stage_times(k0, max(n, 1), grid.step)
+        qext = np.ascontiguousarray(self.inputs.generalized_force(ts), dtype=float)
+        rail = self.inputs.rail_offsets(ts)
+        if rail is None:
+            d_in = dd_in = np.zeros((1, 3, max(1, nm)))
+        else:
+            d_in = np.ascontiguousarray(rail[0], dtype=float)
+            dd_in = np.ascontiguousarray(rail[1], dtype=float)
+        # samples taken in this chunk: steps k0 .. k0+n−1 (and k0+n when final); chunks
+        # start on samples, so each sample draws its noise row exactly once
+        sample0 = -(-k0 // grid.substeps)
+        last = (k0 + n if final else k0 + n - 1) // grid.substeps
+        noisy = bool(sens.noisy and self.controller.digital)
+        if noisy:
+            noise = np.ascontiguousarray(sens.noise_rows(rng, sample0, max(1, last - sample0 + 1)))
+        else:
+            noise = np.zeros((1, ny))
+        nxc = self.controller.n_states if self.continuous else 0
+        ixc = 12 + nm
+        gridv = np.array(
+            [k0, n, int(final), grid.substeps, grid.output_every, int(self.continuous), ixc,
+             nxc, ixc + nxc, sample0],
+            dtype=np.int64,
+        )  # fmt: skip
+        return ChunkInputs(gridv, qext, d_in, dd_in, rail is not None, noise, noisy)
+
+    def _check_grid(self, grid: StepGrid) -> None:
+        ctrl = self.controller
         if ctrl.digital and not math.isclose(ctrl.sample_time, grid.sample_time, rel_tol=1e-9):
             raise SimulationError(
                 f"controller sample time {ctrl.sample_time:g} s differs from the grid's "
                 f"{grid.sample_time:g} s"
             )
-        nm, npair, ny = p.n_magnets, p.n_pairs, p.n_measurements
-        layout = OutputLayout(nm, npair)
-        X = self.initial_state()
-        nxc = ctrl.n_states if self.continuous else 0
-        ixc = 12 + nm
-        iacc = ixc + nxc
-        xc = np.zeros(0 if self.continuous else ctrl.n_states)
-        Upair = np.zeros(npair)
-        yf = np.zeros(ny)
-        istate = np.zeros(5, dtype=np.int64)
-        flags = np.zeros(nm, dtype=np.int64)
-        extremes = np.zeros((3, nm))
-        extremes[0] = np.inf
-        out = np.zeros((grid.n_rows, layout.width))
-        events_buf = np.zeros((EVENT_CAPACITY, 4), dtype=np.int64)
-        events: list[tuple[int, int, int, int]] = []
-        dropped = 0
+
+    @staticmethod
+    def _chunk_steps(grid: StepGrid, chunk_steps: int | None) -> int:
+        """Steps per kernel call: whole output rows and whole controller samples."""
         if chunk_steps is None:
             chunk_steps = max(grid.output_every, int(round(0.05 / grid.step)))
         chunk = max(grid.output_every, (chunk_steps // grid.output_every) * grid.output_every)
@@ -203,59 +256,35 @@ class Engine:
         chunk = max(chunk, grid.substeps)
         if chunk % grid.substeps:
             chunk += grid.substeps - chunk % grid.substeps
-        rng = np.random.default_rng(sens.seed)
-        ctl = ctrl.packed
-        geo, mag, pairs, snz = p.packed
-        body = seg.packed
-        consts = p.consts.copy()
-        consts[_C_STEP] = grid.step
-        processing = float(np.any(sens.filter_coefficient > 0) or np.any(sens.quantization > 0))
-        sens_arr = np.ascontiguousarray(
-            np.stack([sens.filter_coefficient, sens.quantization, np.full(ny, processing)]),
-            dtype=float,
-        )
-        empty3 = np.zeros((1, 3, max(1, nm)))
+        return chunk
+
+    def run(
+        self,
+        grid: StepGrid,
+        chunk_steps: int | None = None,
+        progress: Callable[[float], None] | None = None,
+    ) -> RawRun:
+        """Integrate over the grid; ``progress`` is called with the simulated time [s]."""
+        self._check_grid(grid)
+        assert self.sensors is not None
+        layout = OutputLayout(self.plant.n_magnets, self.plant.n_pairs)
+        chunk = self._chunk_steps(grid, chunk_steps)
+        model = self.kernel_model(grid.step)
+        state = self._kernel_state()
+        istate = state.istate
+        out = np.zeros((grid.n_rows, layout.width))
+        events: list[tuple[int, int, int, int]] = []
+        rng = np.random.default_rng(self.sensors.seed)
+        kernel = run_chunk_continuous if self.continuous else run_chunk_digital
         t_start = time.perf_counter()
         k0 = 0
         stop_step = None
         while True:
             n = min(chunk, grid.n_steps - k0)
             final = k0 + n >= grid.n_steps
-            m = max(n, 1)
-            ts = stage_times(k0, m, grid.step)
-            qext = np.ascontiguousarray(self.inputs.generalized_force(ts), dtype=float)
-            rail = self.inputs.rail_offsets(ts)
-            if rail is None:
-                d_in, dd_in, has_rail = empty3, empty3, False
-            else:
-                d_in = np.ascontiguousarray(rail[0], dtype=float)
-                dd_in = np.ascontiguousarray(rail[1], dtype=float)
-                has_rail = True
-            # samples taken in this chunk: steps k0 .. k0+n−1 (and k0+n when final); chunks
-            # start on samples, so each sample draws its noise row exactly once
-            sample0 = -(-k0 // grid.substeps)
-            last = (k0 + n if final else k0 + n - 1) // grid.substeps
-            n_samples = max(1, last - sample0 + 1)
-            if sens.noisy and ctrl.digital:
-                noise = np.ascontiguousarray(sens.noise_rows(rng, sample0, n_samples))
-                has_noise = True
-            else:
-                noise = np.zeros((1, ny))
-                has_noise = False
             istate[_I_NEV] = 0
-            gridv = np.array(
-                [k0, n, int(final), grid.substeps, grid.output_every, int(self.continuous),
-                 ixc, nxc, iacc, sample0],
-                dtype=np.int64,
-            )  # fmt: skip
-            kernel = run_chunk_continuous if self.continuous else run_chunk_digital
-            taken = kernel(
-                X, xc, Upair, yf, istate, flags, extremes, gridv, qext, d_in, dd_in, has_rail,
-                noise, has_noise, sens_arr, geo, mag, pairs, consts, snz, seg.start, body,
-                ctl, out, events_buf, p.index,
-            )  # fmt: skip
-            events.extend(tuple(int(v) for v in e) for e in events_buf[: istate[_I_NEV]])
-            dropped = int(istate[_I_DROPPED])
+            taken = kernel(model, state, self._chunk_inputs(grid, k0, n, final, rng), out)
+            events.extend(tuple(int(v) for v in e) for e in state.events[: istate[_I_NEV]])
             if istate[_I_STATUS] != STATUS_OK:
                 stop_step = k0 + taken
                 break
@@ -271,19 +300,18 @@ class Engine:
             # finite one only if the gap check stopped it before stepping)
             last = stop_step if istate[_I_STATUS] == STATUS_GAP else stop_step - 1
             n_rows = max(1, last // grid.output_every + 1)
-        t = np.arange(n_rows) * grid.output_every * grid.step
         return RawRun(
-            time=t,
+            time=np.arange(n_rows) * grid.output_every * grid.step,
             rows=out if n_rows == out.shape[0] else out[:n_rows].copy(),
             layout=layout,
             events=events,
-            dropped_events=dropped,
-            extremes=extremes,
+            dropped_events=int(istate[_I_DROPPED]),
+            extremes=state.extremes,
             status=int(istate[_I_STATUS]),
             stop_time=None if stop_step is None else stop_step * grid.step,
             grid=grid,
             wall_time=wall,
-            final_state=X.copy(),
+            final_state=state.X.copy(),
         )
 
 

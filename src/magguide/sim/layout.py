@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -53,6 +54,52 @@ _I_SEG, _I_STATUS, _I_NEV, _I_DROPPED, _I_STOP = range(5)
 
 EVENT_CAPACITY = 4096
 """Transitions recorded per chunk; more are counted as dropped."""
+
+
+# ---------------------------------------------------------------------------------------------
+# what the kernels are called with (the array layouts are described in magguide.sim._kernels)
+# ---------------------------------------------------------------------------------------------
+
+
+class KernelModel(NamedTuple):
+    """The static arrays of one run: plant, mass segments, controller, sensor chain."""
+
+    geo: np.ndarray  # (n_pts + n_ax, 4) points and axes
+    mag: np.ndarray  # (nm, 4) axis row, sign along the axis, pair, sign in the pair
+    pairs: np.ndarray  # (np, 2) int64 positive, negative magnet of each pair
+    tix: np.ndarray  # int64 CSR index: axes per point, magnets per axis
+    consts: np.ndarray  # (_N_CONST,) constants, the step h included
+    snz: np.ndarray  # (n_nz, 4) structural nonzeros: row, column, K_s, C_s
+    seg_start: np.ndarray  # (n_seg,) int64 first step of each mass segment
+    body: np.ndarray  # (n_seg, 96) M⁻¹, first moments, inertia, jump of each segment
+    ctl: np.ndarray  # (nxc + np, nxc + ny + np) controller matrix
+    sens: np.ndarray  # (3, ny) sensor filter coefficient, quantisation, processing flag
+
+
+class KernelState(NamedTuple):
+    """What a run carries from one chunk to the next (updated in place by the kernel)."""
+
+    X: np.ndarray  # continuous state
+    xc: np.ndarray  # digital controller state
+    Upair: np.ndarray  # pair voltages (held between digital samples) [V]
+    yf: np.ndarray  # sensor filter states
+    istate: np.ndarray  # int64: segment, status, events in this chunk, dropped events, -
+    flags: np.ndarray  # int64 per magnet: event bits at the last step
+    extremes: np.ndarray  # (3, nm): min gap, max |i|, max |U|
+    events: np.ndarray  # (EVENT_CAPACITY, 4) int64 transitions: step, magnet, kind, on
+
+
+class ChunkInputs(NamedTuple):
+    """The inputs of the steps of one chunk."""
+
+    grid: np.ndarray  # int64: k0, n_steps, final, n_sub, n_out, continuous, ixc, nxc, iacc,
+    #                   sample0
+    qext: np.ndarray  # (n, 3, 6) generalised external force at the RK stages
+    d_in: np.ndarray  # (n, 3, nm) rail offsets at the stages (or (1, 3, nm) unused)
+    dd_in: np.ndarray  # their rates
+    has_rail: bool
+    noise: np.ndarray  # (n_samples, ny) measurement noise rows (or (1, ny) unused)
+    has_noise: bool
 
 
 @dataclass(frozen=True)
