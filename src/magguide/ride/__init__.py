@@ -12,6 +12,7 @@ from .._lazy import lazy_attributes
 _LAZY = {
     name: "compare"
     for name in (
+        "MagneticController",
         "SENSING",
         "SETTLE_TIME",
         "RideComparison",

@@ -51,11 +51,10 @@ Examples
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -75,10 +74,6 @@ SENSING: tuple[str, ...] = ("ideal", "realistic")
 
 SETTLE_TIME = 1.0
 """Standstill simulated before ``t = 0`` so that the magnetic car starts settled [s]."""
-
-CHUNK_TIME = 0.25
-"""Simulated time per engine call when progress is reported (4× that without) [s]."""
-
 
 # -- inputs of the engine ----------------------------------------------------------------------
 
@@ -422,14 +417,32 @@ def travel_params(
     return p.with_overrides(over) if over else p
 
 
+class MagneticController(NamedTuple):
+    """The digital controller of a sensing mode, as :func:`magnetic_controller` makes it.
+
+    Attributes
+    ----------
+    controller : magguide.control.law.LinearController
+        What the engine applies (the full-state law, or the observer-based compensator).
+    design : magguide.control.design.Design
+        The design it comes from (its sample time and feedback).
+    label : str
+        Name of the case in tables and figures.
+    """
+
+    controller: Any
+    design: Any
+    label: str
+
+
 def magnetic_controller(
     params: Params,
     topology: Topology,
     sensing: str = "ideal",
     observer: str | None = None,
     loads: Sequence[Load] = (),
-):
-    """(LinearController, Design, label) of the digital controller for ``sensing``.
+) -> MagneticController:
+    """The digital controller for ``sensing``: (LinearController, Design, label).
 
     ``ideal``: the full-state law (:meth:`magguide.sim.engine.LinearController.from_feedback`)
     with the delay setting of ``controller.computation_delay``; ``realistic``: the design
@@ -452,11 +465,11 @@ def magnetic_controller(
         d = design_controller(params, sample_rate=rate, topology=topology, loads=loads)
         ctrl = LinearController.from_feedback(d.feedback, topology)
         label = "magnetic, ideal full state" + (", 1 sample delay" if d.delay else "")
-        return ctrl, d, label
+        return MagneticController(ctrl, d, label)
     d = design_controller(params, sample_rate=rate, delay=True, topology=topology, loads=loads)
     obs = design_observers(d, params, kind=observer)
     comp = observer_compensator(d, obs, topology)
-    return comp.linear_controller(), d, f"magnetic, {obs.kind} observers"
+    return MagneticController(comp.linear_controller(), d, f"magnetic, {obs.kind} observers")
 
 
 def simulate_travel(
@@ -471,7 +484,7 @@ def simulate_travel(
     motors: bool = True,
     settle: float = SETTLE_TIME,
     progress: Callable[[float, float], None] | None = None,
-    controller: tuple | None = None,
+    controller: MagneticController | None = None,
 ) -> TravelRun:
     """Simulate the magnetically guided car over a run on the nonlinear engine.
 
@@ -498,7 +511,7 @@ def simulate_travel(
         Standstill simulated before the run [s] (≥ 0).
     progress : callable, optional
         ``progress(t, duration)`` after each chunk [s].
-    controller : tuple, optional
+    controller : MagneticController, optional
         ``(LinearController, Design, label)`` of :func:`magnetic_controller` for this
         ``sensing`` (to reuse one design for several runs); designed here by default.
 
@@ -512,8 +525,9 @@ def simulate_travel(
         Invalid sensing, settle time or rails that do not cover the run.
     """
     from ..control.observer import sensor_model
-    from ..sim.engine import Engine, StepGrid, mass_segments, plant_model
-    from ..sim.results import Results
+    from ..sim.layout import StepGrid
+    from ..sim.scenarios import Scenario
+    from ..sim.simulation import CHUNK_TIME, assemble, run_setup
 
     p = params if params is not None else default_params()
     if not (math.isfinite(settle) and settle >= 0):
@@ -529,11 +543,11 @@ def simulate_travel(
     if sensing == "realistic":
         sensors = sensor_model(p, T, topo.n_pairs, noise=noise).chain(p.simulation.seed)
         label += ", sensor noise" if noise else ", no sensor noise"
-    grid = StepGrid.build(T, p.simulation.step, p.simulation.output_rate, settle + prof.duration)
     # the run starts on an output row: round the standstill to whole output intervals
-    row_dt = grid.output_every * grid.step
+    sim = p.simulation
+    row_dt = StepGrid.row_interval(T, sim.step, sim.output_rate)
     settle = round(settle / row_dt) * row_dt
-    grid = StepGrid.build(T, p.simulation.step, p.simulation.output_rate, settle + prof.duration)
+    grid = StepGrid.build(T, sim.step, sim.output_rate, settle + prof.duration)
     static = np.zeros(6)
     for load in loads:
         static += load_weight_force(load)
@@ -542,27 +556,13 @@ def simulate_travel(
         prof, rails, topo, LinearMotors.from_params(p) if motors else None, settle, static,
         step=grid.step, start_pose=q0, fade=0.5 * settle,
     )  # fmt: skip
-    engine = Engine(
-        plant_model(p, topo), ctrl, mass_segments(p, [(0, ld) for ld in loads]), inputs, sensors
-    )
-    cb = None if progress is None else (lambda tt: progress(tt, grid.duration))
-    t0 = time.perf_counter()
-    chunk = CHUNK_TIME if progress is not None else 4 * CHUNK_TIME  # long chunks: less Python
-    raw = engine.run(grid, chunk_steps=max(1, int(round(chunk / grid.step))), progress=cb)
-    wall = time.perf_counter() - t0
-    res = Results.from_raw(
-        raw,
-        engine.plant.names,
-        scenario="travel",
-        controller=label,
-        disturbance_start=settle,
-        nominal_gap=p.gap.nominal,
-        backup_gap=p.gap.backup,
-        coil_resistance=p.coil.resistance,
-        voltage_limit=p.amplifier.voltage_limit,
-        current_limit=p.amplifier.current_limit,
-        sample_time=T,
-    )
+    setup = assemble(
+        Scenario("travel", grid.duration), p, topo, design.feedback, ctrl, grid, inputs,
+        [(0, ld) for ld in loads], label, sensors, disturbance=(settle, None),
+    )  # fmt: skip
+    # without progress, long chunks: less Python between kernel calls
+    res = run_setup(setup, progress, chunk_time=None if progress else 4 * CHUNK_TIME)
+    wall = res.wall_time
     first = int(round(settle / row_dt))
     if res.time.size - first < 8:
         raise SimulationError(
@@ -593,7 +593,7 @@ def simulate_travel(
         events=run_res.events,
         min_gap=float(np.min(res.step_min_gap)) if res.step_min_gap.size else None,
         wall_time=wall,
-        simulated_time=float(raw.time[-1]) if raw.time.size else 0.0,
+        simulated_time=float(res.time[-1]) if res.time.size else 0.0,
         results=run_res,
     )
 
@@ -864,6 +864,7 @@ __all__ = [
     "TravelInputs",
     "TravelRun",
     "compare_ride",
+    "MagneticController",
     "magnetic_controller",
     "simulate_roller_travel",
     "simulate_travel",

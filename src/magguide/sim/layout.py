@@ -133,11 +133,22 @@ class StepGrid:
         """
         if not duration > 0:
             raise SimulationError(f"duration = {duration!r}: must be > 0 s")
-        n_sub = max(1, math.ceil(sample_time / max_step - 1e-9))
-        h = sample_time / n_sub
-        every = max(1, round(1.0 / (output_rate * h)))
+        h, n_sub, every = cls._steps(sample_time, max_step, output_rate)
         n_out = math.ceil(duration / (every * h) - 1e-9)
         return cls(h, n_sub, every, n_out * every)
+
+    @staticmethod
+    def _steps(sample_time: float, max_step: float, output_rate: float) -> tuple[float, int, int]:
+        """(h [s], n_sub, steps per output row) of a grid."""
+        n_sub = max(1, math.ceil(sample_time / max_step - 1e-9))
+        h = sample_time / n_sub
+        return h, n_sub, max(1, round(1.0 / (output_rate * h)))
+
+    @classmethod
+    def row_interval(cls, sample_time: float, max_step: float, output_rate: float) -> float:
+        """Time between output rows [s] of the grids :meth:`build` makes with these settings."""
+        h, _, every = cls._steps(sample_time, max_step, output_rate)
+        return every * h
 
     @property
     def sample_time(self) -> float:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from ..control.law import LinearController, StateFeedback
 from ..errors import ConfigError
@@ -47,13 +48,39 @@ class Setup:
     feedback: StateFeedback
     engine: Engine
     grid: StepGrid
-    inputs: ResolvedScenario
+    inputs: ResolvedScenario | Any  # the engine's InputSchedule
     label: str
+    disturbance: tuple[float, float | None] | None = None
 
     @property
     def duration(self) -> float:
         """Simulated time [s] (the scenario's, rounded up to whole output samples)."""
         return self.grid.duration
+
+    def results_info(self) -> dict[str, Any]:
+        """The scalar attributes of the :class:`Results` of this run (names, limits, times).
+
+        ``disturbance`` (start, end) [s] overrides the scenario's forces and loads, for
+        inputs that are not a scenario (a travel's rails).
+        """
+        p = self.params
+        if self.disturbance is None:
+            ends = [f.end for f in self.scenario.forces if f.end is not None]
+            start, end = self.scenario.disturbance_start, (max(ends) if ends else None)
+        else:
+            start, end = self.disturbance
+        return {
+            "scenario": self.scenario.name,
+            "controller": self.label,
+            "disturbance_start": start,
+            "disturbance_end": end,
+            "nominal_gap": p.gap.nominal,
+            "backup_gap": p.gap.backup,
+            "coil_resistance": p.coil.resistance,
+            "voltage_limit": p.amplifier.voltage_limit,
+            "current_limit": p.amplifier.current_limit,
+            "sample_time": self.feedback.sample_time,
+        }
 
 
 def resolve_feedback(controller: str | StateFeedback | object, params: Params, topology: Topology):
@@ -111,8 +138,33 @@ def prepare(
     inputs = snapped.resolve(p)
     joins = [(grid.step_of(t), load) for t, load in inputs.loads]
     ctrl = LinearController.from_feedback(fb, topo, anti_windup=anti_windup)
-    engine = Engine(plant_model(p, topo), ctrl, mass_segments(p, joins), inputs, sensors)
-    return Setup(snapped, p, topo, fb, engine, grid, inputs, label)
+    return assemble(snapped, p, topo, fb, ctrl, grid, inputs, joins, label, sensors)
+
+
+def assemble(
+    scenario: Scenario,
+    params: Params,
+    topology: Topology,
+    feedback: StateFeedback,
+    controller: LinearController,
+    grid: StepGrid,
+    inputs: Any,
+    joins: list[tuple[int, Any]],
+    label: str,
+    sensors: SensorChain | None = None,
+    disturbance: tuple[float, float | None] | None = None,
+) -> Setup:
+    """The engine of a run and its :class:`Setup` (shared by :func:`prepare` and the travel of
+    :func:`magguide.ride.simulate_travel`).
+
+    ``inputs``: the engine's input schedule; ``joins``: (step, Load) of loads joining;
+    ``feedback``: the designed law (its sample time goes into the results), ``controller``:
+    the linear controller the engine applies (the law itself, or an observer-based one).
+    """
+    engine = Engine(
+        plant_model(params, topology), controller, mass_segments(params, joins), inputs, sensors
+    )
+    return Setup(scenario, params, topology, feedback, engine, grid, inputs, label, disturbance)
 
 
 def simulate(
@@ -161,33 +213,25 @@ def simulate(
     return run_setup(setup, progress=progress)
 
 
-def run_setup(setup: Setup, progress: Callable[[float, float], None] | None = None) -> Results:
-    """Run a prepared :class:`Setup` on the compiled engine."""
+def run_setup(
+    setup: Setup,
+    progress: Callable[[float, float], None] | None = None,
+    chunk_time: float | None = None,
+) -> Results:
+    """Run a prepared :class:`Setup` on the compiled engine.
+
+    ``chunk_time``: simulated time per kernel call [s]; by default :data:`CHUNK_TIME` with
+    ``progress`` (its granularity), twice that without: few kernel calls, while the chunk's
+    input arrays stay in cache and are reused by the allocator (a 2 s chunk faulted in ~7 MB
+    of fresh pages per run: +1 ms of 18).
+    """
     grid = setup.grid
-    # short chunks to report progress; otherwise 0.5 s: few kernel calls, while the chunk's
-    # input arrays stay in cache and are reused by the allocator (a 2 s chunk faulted in
-    # ~7 MB of fresh pages per run: +1 ms of 18)
-    chunk_time = CHUNK_TIME if progress is not None else 2 * CHUNK_TIME
+    if chunk_time is None:
+        chunk_time = CHUNK_TIME if progress is not None else 2 * CHUNK_TIME
     chunk = max(1, int(round(chunk_time / grid.step)))
     cb = None if progress is None else (lambda t: progress(t, grid.duration))
     raw = setup.engine.run(grid, chunk_steps=chunk, progress=cb)
-    p = setup.params
-    ends = [f.end for f in setup.scenario.forces if f.end is not None]
-    results = Results.from_raw(
-        raw,
-        setup.engine.plant.names,
-        scenario=setup.scenario.name,
-        controller=setup.label,
-        disturbance_start=setup.scenario.disturbance_start,
-        disturbance_end=max(ends) if ends else None,
-        nominal_gap=p.gap.nominal,
-        backup_gap=p.gap.backup,
-        coil_resistance=p.coil.resistance,
-        voltage_limit=p.amplifier.voltage_limit,
-        current_limit=p.amplifier.current_limit,
-        sample_time=setup.feedback.sample_time,
-    )
-    return results
+    return Results.from_raw(raw, setup.engine.plant.names, **setup.results_info())
 
 
-__all__ = ["CONTROLLERS", "Setup", "prepare", "run_setup", "simulate"]
+__all__ = ["CONTROLLERS", "Setup", "assemble", "prepare", "run_setup", "simulate"]
