@@ -219,29 +219,14 @@ def run_sweep(
         done = store.done_cases()
         pending = [i for i in range(spec.n_cases) if i not in done]
         payload = Payload(evaluator, spec)
-        n_failed = 0
         t0 = time.perf_counter()
         warm_up = getattr(evaluator, "warm_up", None)
         if pending and callable(warm_up) and (scheduler is not None or workers != 1):
             warm_up()  # compile (or load) the kernels once here, not in every worker
         with _backend(payload, workers, scheduler) as backend:
             size = spec.batch_size or auto_batch_size(len(pending), backend.width)
-            tasks = batches_of(pending, size)
             with _progress_bar(console, progress, spec.n_cases, len(done)) as bar:
-                while tasks:
-                    retry: list[list[int]] = []
-                    for task, cols, lost in backend.map(tasks):
-                        if cols is None and len(task) > 1:
-                            # a worker died: halve the batch until the culprit is alone
-                            half = (len(task) + 1) // 2
-                            retry += [task[:half], task[half:]]
-                            continue
-                        if cols is None:
-                            cols = failed_batch(evaluator, spec, task, f"worker crashed: {lost}")
-                        store.write_part(cols)
-                        n_failed += sum(s != "ok" for s in cols["status"])
-                        bar.advance(len(cols["case"]), n_failed)
-                    tasks = retry
+                n_failed = _run_tasks(backend, batches_of(pending, size), payload, store, bar)
         elapsed = time.perf_counter() - t0
         complete = len(done) + len(pending) == spec.n_cases
         if complete:
@@ -256,6 +241,34 @@ def run_sweep(
         backend=backend.name,
         complete=complete,
     )
+
+
+def _run_tasks(backend, tasks: list[list[int]], payload: Payload, store, bar) -> int:
+    """Run the batches until every case is recorded; return how many failed.
+
+    A batch lost with its worker (the process died) is halved and retried until the culprit
+    runs alone; that case is then recorded as failed (:func:`_record`).
+    """
+    n_failed = 0
+    while tasks:
+        retry: list[list[int]] = []
+        for task, cols, lost in backend.map(tasks):
+            if cols is None and len(task) > 1:
+                half = (len(task) + 1) // 2
+                retry += [task[:half], task[half:]]
+                continue
+            n_failed += _record(store, payload, task, cols, lost)
+            bar.advance(len(task), n_failed)
+        tasks = retry
+    return n_failed
+
+
+def _record(store, payload: Payload, task: list[int], cols, lost: str) -> int:
+    """Write one finished batch (a lost single case as failed); return its failed cases."""
+    if cols is None:
+        cols = failed_batch(payload.evaluator, payload.spec, task, f"worker crashed: {lost}")
+    store.write_part(cols)
+    return sum(s != "ok" for s in cols["status"])
 
 
 def _configured_scheduler() -> str | None:
