@@ -121,7 +121,7 @@ class TravelInputs:
     ``t = τ − settle``. Loads aboard add their weights' moments (constant).
 
     Every input here is continuous in time (the rails are C¹, the motor force smooth), so
-    when the engine asks for the RK4 stage times of its step grid (``step`` given), the
+    when the engine asks for the Runge–Kutta stage times of its step grid (``step`` given), the
     inputs are evaluated once per half step and shared between a step's end and the next
     one's start (their left and right limits agree); any other times are evaluated directly.
 

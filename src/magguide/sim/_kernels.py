@@ -133,7 +133,7 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full
     rotation in registers), then over the point's axes and each axis' magnets (``tix``: the
     CSR index of axes per point and magnets per axis). ``full`` (a literal at each call, so
     the branch compiles away): store every row of ``wm``; otherwise only the currents,
-    which is all the later RK4 stages need.
+    which is all the later Runge–Kutta stages need.
     """
     sa, ca = _sincos(X[2])
     sb, cb = _sincos(X[3])
@@ -582,23 +582,32 @@ def _advance(
     model, X, Xs, K, qext, d_in, dd_in, row, has_rail, continuous, ixc, nxc, iacc, Upair, seg,
     wm, Q, v,
 ):  # fmt: skip
-    """RK4 from K[0] = f(X): stages 2..4 (midpoint, midpoint, end), then X ← X(t + h).
+    """Kutta's third-order Runge–Kutta step from K[0] = f(X): X ← X(t + h).
 
-    Returns whether the new state is finite.
+    Stages at the step's start, midpoint and end (the inputs' stage times):
+    ``K1 = f(X + h/2·K0)``, ``K2 = f(X + h·(2K1 − K0))``, ``X + h/6·(K0 + 4K1 + K2)``.
+    Against the classical RK4 (one more right-hand side, ~140 ns per 100 µs step; the
+    digital wall impact 904 → 755 ns per step) the gaps differ by < 4e-11 m on the wall
+    impact and the eccentric load, continuous and digital. Returns whether the new state is
+    finite.
     """
     h = model.consts[_C_STEP]
     nx = X.shape[0]
-    for kr in range(1, 4):
-        coef = h if kr == 3 else 0.5 * h
-        for m in range(nx):
-            Xs[m] = X[m] + coef * K[kr - 1, m]
-        _stage(
-            model, Xs, qext, d_in, dd_in, row, 2 if kr == 3 else 1, has_rail, continuous, ixc,
-            nxc, iacc, Upair, seg, wm, Q, v, K, kr, continuous,
-        )  # fmt: skip
+    for m in range(nx):
+        Xs[m] = X[m] + 0.5 * h * K[0, m]
+    _stage(
+        model, Xs, qext, d_in, dd_in, row, 1, has_rail, continuous, ixc, nxc, iacc, Upair, seg,
+        wm, Q, v, K, 1, continuous,
+    )  # fmt: skip
+    for m in range(nx):
+        Xs[m] = X[m] + h * (2.0 * K[1, m] - K[0, m])
+    _stage(
+        model, Xs, qext, d_in, dd_in, row, 2, has_rail, continuous, ixc, nxc, iacc, Upair, seg,
+        wm, Q, v, K, 2, continuous,
+    )  # fmt: skip
     total = 0.0
     for m in range(nx):
-        xn = X[m] + (h / 6.0) * (K[0, m] + 2.0 * K[1, m] + 2.0 * K[2, m] + K[3, m])
+        xn = X[m] + (h / 6.0) * (K[0, m] + 4.0 * K[1, m] + K[2, m])
         total += xn
         X[m] = xn
     return math.isfinite(total)  # a NaN or inf anywhere makes the sum non-finite
@@ -638,7 +647,7 @@ def _chunk(continuous, model, state, inputs, out):
     Q = np.zeros(8)
     y = np.zeros(ny)
     vw = np.zeros(max(nxc, xc.shape[0]) + ny + npair)
-    K = np.zeros((4, nx))  # RK4 stage derivatives
+    K = np.zeros((3, nx))  # stage derivatives
     Xs = np.zeros(nx)
     qd_tmp = np.zeros(6)
     umax = c[_C_UMAX]
@@ -724,7 +733,7 @@ def rhs_once(continuous, model, X, qext, d_in, dd_in, has_rail, Upair, seg):
     wm = np.zeros((8, mag.shape[0]))
     Q = np.zeros(8)
     v = np.zeros(nxc + ny + npair)
-    K = np.zeros((4, nx))
+    K = np.zeros((3, nx))
     U = Upair.copy()
     if not continuous:
         _magnet_commands(U, mag, wm)

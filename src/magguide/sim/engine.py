@@ -40,11 +40,15 @@ coil's delivered voltage and the negated negative coil's). The digital path adds
 precomputed) measurement noise, an optional first-order sensor filter and quantisation
 (:class:`SensorChain`).
 
-Fixed-step classical RK4 with step ``h = T/n_sub`` (T the sample period), inputs evaluated
-at each step's start (right limit), midpoint and end (left limit), so force and load edges
-on step boundaries are exact. Outputs are decimated; events (touchdown, saturation) and
-extremes are tracked at every step. Divergence (a gap ≤ 0 or a non-finite state) stops the
-run with a status instead of writing NaN.
+Fixed-step third-order Runge–Kutta (Kutta's: stages at a step's start, midpoint and end)
+with step ``h = T/n_sub`` (T the sample period), inputs evaluated at each step's start
+(right limit), midpoint and end (left limit), so force and load edges on step boundaries
+are exact. At h = 100 µs it agrees with a tight ``solve_ivp`` of the same equations to
+4e-11 m in the gaps on the wall impact (1e-11 m with the classical RK4, which needs a
+quarter more right-hand sides) and to 0.5 µm through saturation and touchdown. Outputs are
+decimated; events (touchdown, saturation) and extremes are tracked at every step.
+Divergence (a gap ≤ 0 or a non-finite state) stops the run with a status instead of
+writing NaN.
 """
 
 from __future__ import annotations

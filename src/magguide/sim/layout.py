@@ -171,7 +171,8 @@ class StepGrid:
 
 
 def stage_times(k0: int, n: int, h: float) -> np.ndarray:
-    """Times (n, 3) of RK4 stages of steps k0..k0+n−1: start (right limit), mid, end (left).
+    """Times (n, 3) of the Runge–Kutta stages of steps k0..k0+n−1: start (right limit), mid,
+    end (left).
 
     The limits are taken by offsetting the edges by 1e-9·h, so that a step profile whose
     edge lies on a step boundary is seen "on" in the step after the edge only.
