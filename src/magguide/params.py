@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping, Sequence
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
 
@@ -496,14 +498,52 @@ def _deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any
     return out
 
 
+def frozen(value: Any) -> Any:
+    """A hashable stand-in for a value with nested dicts, lists or arrays (cache keys)."""
+    if isinstance(value, Mapping):
+        return tuple(sorted((str(k), frozen(v)) for k, v in value.items()))
+    if isinstance(value, list | tuple | np.ndarray):
+        return tuple(frozen(v) for v in value)
+    return value
+
+
+def section_key(params: Params, sections: Sequence[str]) -> tuple:
+    """A hashable key of the named parameter sections (for caches of what depends on them).
+
+    Examples
+    --------
+    >>> section_key(default_params(), ("coil",)) == section_key(Params(), ("coil",))
+    True
+    """
+    key = []
+    for name in sections:
+        section = getattr(params, name)
+        try:
+            hash(section)
+        except TypeError:  # a section holding a dict (controller.poles)
+            section = (name, frozen(section.model_dump()))
+        key.append(section)
+    return tuple(key)
+
+
 def default_params() -> Params:
     """The built-in default parameter set of MODEL.md section 6.
+
+    The same (immutable) object every time: a parameter tree takes ~0.2 ms to build, and
+    caches of what depends on it see it at once.
 
     Examples
     --------
     >>> default_params().coil.turns
     200
+    >>> default_params() is default_params()
+    True
     """
+    return _default_params_once()
+
+
+@lru_cache(maxsize=1)
+def _default_params_once() -> Params:
     return Params()
 
 

@@ -45,17 +45,18 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import control as ct
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .._cache import Memo
 from ..errors import DesignError
 from ..model.carbody import Load
 from ..model.linear import augment_integrator, discrete_design_model, dof_plant
 from ..model.topology import COORDINATES, Topology, default_topology
-from ..params import Params, default_params
+from ..params import Params, default_params, frozen, section_key
 from .law import StateFeedback
 
 METHODS: tuple[str, ...] = ("paper", "lqr", "poles")
@@ -455,7 +456,8 @@ class CoordinateDesign:
     closed_loop_poles_z : ndarray or None
         Achieved z-plane poles (digital only).
     margins : Margins
-        Loop broken at the plant input (see :mod:`magguide.control.analysis`).
+        Loop broken at the plant input (see :mod:`magguide.control.analysis`); computed on
+        first access (a frequency sweep: about 3 ms per coordinate, two thirds of a design).
     """
 
     coordinate: str
@@ -465,7 +467,16 @@ class CoordinateDesign:
     open_loop_poles: np.ndarray
     closed_loop_poles: np.ndarray
     closed_loop_poles_z: np.ndarray | None
-    margins: object = field(repr=False)
+    _margins: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def margins(self):
+        """Stability margins of the loop broken at the plant input (computed when asked)."""
+        if self._margins is None:
+            from .analysis import stability_margins_of
+
+            object.__setattr__(self, "_margins", stability_margins_of(self.model, self.gains))
+        return self._margins
 
     @property
     def digital(self) -> bool:
@@ -588,14 +599,48 @@ def design_controller(
     DesignError
         Unknown method, invalid or unreachable pole request, or an unverified result.
 
+    Notes
+    -----
+    Designs are cached on what they depend on (the parameter sections magnet, coil, gap,
+    car, geometry, torsion and controller, the method and its arguments, the topology and
+    the loads): designing the same controller again returns the same :class:`Design` (a
+    design takes ~9 ms; its margins, computed when asked, another ~18 ms).
+
     Examples
     --------
     >>> d = design_controller(sample_rate=10e3)
     >>> d.feedback.digital, d["phi"].model.dt
     (True, 0.0001)
+    >>> design_controller(sample_rate=10e3).coordinates is d.coordinates  # cached
+    True
     """
     p = params if params is not None else default_params()
     topo = topology if topology is not None else default_topology(p.geometry)
+    key = _design_key(p, method, sample_rate, delay, poles, topo, loads)
+    design = _DESIGNS.get(
+        key, lambda: _new_design(p, method, sample_rate, delay, poles, topo, loads)
+    )
+    if design.params is not p:
+        # the same design, holding the caller's params (their other sections may differ)
+        design = replace(design, params=p)
+        _DESIGNS.put(key, design)
+    return design
+
+
+_DESIGNS: Memo[Design] = Memo(64)
+"""Designs kept by :func:`design_controller` (least recently used dropped first)."""
+
+DESIGN_SECTIONS = ("magnet", "coil", "gap", "car", "geometry", "torsion", "controller")
+"""The parameter sections a design depends on (its cache key)."""
+
+
+def _design_key(p: Params, method, sample_rate, delay, poles, topo, loads) -> tuple:
+    sections = section_key(p, DESIGN_SECTIONS)
+    return (sections, method, sample_rate, delay, frozen(poles), topo, tuple(loads))
+
+
+def _new_design(p, method, sample_rate, delay, poles, topo, loads) -> Design:
+    """The design of :func:`design_controller` (uncached)."""
     if method is None:
         method = "poles" if poles is not None else p.controller.method
     if method not in METHODS:
@@ -679,9 +724,6 @@ def _design_coordinate(p, topo, loads, coord, method, sample_rate, delay, explic
         raise DesignError(f"{what}: the closed loop is unstable")
     if s_poles is not None:
         cl = _order_like(cl, s_poles)
-    from .analysis import stability_margins_of
-
-    margins = stability_margins_of(model, K)
     return CoordinateDesign(
         coordinate=coord,
         plant=plant,
@@ -690,7 +732,6 @@ def _design_coordinate(p, topo, loads, coord, method, sample_rate, delay, explic
         open_loop_poles=open_loop,
         closed_loop_poles=cl,
         closed_loop_poles_z=cl_z,
-        margins=margins,
     )
 
 

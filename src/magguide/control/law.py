@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._cache import Memo
 from ..errors import DesignError
 
 if TYPE_CHECKING:
@@ -166,7 +167,22 @@ class LinearController:
         >>> ctrl = LinearController.from_feedback(fb, default_topology())
         >>> ctrl.Dc.shape, ctrl.digital
         ((6, 18), False)
+        >>> LinearController.from_feedback(fb, default_topology()) is ctrl  # kept
+        True
         """
+        key = (id(feedback), topology, bool(anti_windup))
+        kept = _CONTROLLERS.get(
+            key, lambda: (feedback, cls._build(feedback, topology, anti_windup))
+        )
+        if kept[0] is not feedback:  # the id of a feedback no longer alive
+            kept = (feedback, cls._build(feedback, topology, anti_windup))
+            _CONTROLLERS.put(key, kept)
+        return kept[1]
+
+    @classmethod
+    def _build(
+        cls, feedback: StateFeedback, topology: Topology, anti_windup: bool
+    ) -> LinearController:
         J = topology.J
         P = topology.J_pinv
         npair = J.shape[0]
@@ -223,6 +239,10 @@ class LinearController:
             state_labels=labels_z + tuple(f"u_prev_{c}" for c in feedback.labels),
             tracking_time=tt,
         )
+
+
+_CONTROLLERS: Memo[tuple[StateFeedback, LinearController]] = Memo(64)
+"""Controllers made by :meth:`LinearController.from_feedback`, with their (live) feedback."""
 
 
 def tracking_times(gains: np.ndarray) -> np.ndarray:

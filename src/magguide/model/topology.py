@@ -25,7 +25,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -115,6 +115,17 @@ class Topology:
 
     actuators: tuple[Actuator, ...]
 
+    def __hash__(self) -> int:  # computed once: topologies key the caches of designs and plants
+        try:
+            return self.__dict__["_hash"]
+        except KeyError:
+            h = self.__dict__["_hash"] = hash(self.actuators)
+            return h
+
+    def __getstate__(self) -> dict:
+        # string hashes differ between processes: a pickled topology recomputes its own
+        return {k: v for k, v in self.__dict__.items() if k != "_hash"}
+
     def __post_init__(self) -> None:
         pairs = sorted({a.pair for a in self.actuators})
         if pairs != list(range(len(pairs))):
@@ -158,22 +169,26 @@ class Topology:
     @cached_property
     def gap_jacobian(self) -> np.ndarray:
         """G [n_actuators × 6]: ``δ = δ0 − G q`` (row j = n_jᵀ ∂u(r_j)/∂q)."""
-        return np.array(
-            [
-                np.asarray(a.direction) @ displacement_jacobian(a.position, a.half)
-                for a in self.actuators
-            ]
+        return _read_only(
+            np.array(
+                [
+                    np.asarray(a.direction) @ displacement_jacobian(a.position, a.half)
+                    for a in self.actuators
+                ]
+            )
         )
 
     @cached_property
     def J(self) -> np.ndarray:
         """Pair Jacobian [n_pairs × 6]: ``s = J q`` (the positive magnets' rows of G)."""
-        return np.array([self.gap_jacobian[self._pair_members(k)[0]] for k in range(self.n_pairs)])
+        return _read_only(
+            np.array([self.gap_jacobian[self._pair_members(k)[0]] for k in range(self.n_pairs)])
+        )
 
     @cached_property
     def JtJ(self) -> np.ndarray:
         """JᵀJ [6×6]; diagonal for layouts whose coordinates decouple."""
-        return self.J.T @ self.J
+        return _read_only(self.J.T @ self.J)
 
     @property
     def c(self) -> np.ndarray:
@@ -189,24 +204,24 @@ class Topology:
     @cached_property
     def J_pinv(self) -> np.ndarray:
         """Left inverse (JᵀJ)⁻¹Jᵀ [6 × n_pairs]; J⁻¹ for a square layout."""
-        return np.linalg.solve(self.JtJ, self.J.T)
+        return _read_only(np.linalg.solve(self.JtJ, self.J.T))
 
     @cached_property
     def pair_of(self) -> np.ndarray:
         """Pair index of each actuator [n_actuators]."""
-        return np.array([a.pair for a in self.actuators], dtype=np.int64)
+        return _read_only(np.array([a.pair for a in self.actuators], dtype=np.int64))
 
     @cached_property
     def sign_of(self) -> np.ndarray:
         """+1/−1 of each actuator within its pair [n_actuators]."""
-        return np.array([a.sign for a in self.actuators], dtype=np.int64)
+        return _read_only(np.array([a.sign for a in self.actuators], dtype=np.int64))
 
     @cached_property
     def pair_matrix(self) -> np.ndarray:
         """S [n_pairs × n_actuators]: pair differential of per-magnet values, ``Θd = S Θ``."""
         s = np.zeros((self.n_pairs, self.n_actuators))
         s[self.pair_of, np.arange(self.n_actuators)] = self.sign_of
-        return s
+        return _read_only(s)
 
     # -- transformations ------------------------------------------------------------------
 
@@ -242,6 +257,12 @@ class Topology:
         ]
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """``a``, write-protected: a topology is shared (:func:`default_topology` caches it)."""
+    a.setflags(write=False)
+    return a
+
+
 def package_actuators(
     package: str, position: ArrayLike, rail_side: int, x_pair: int, y_pair: int, y_sign: int
 ) -> list[Actuator]:
@@ -269,10 +290,15 @@ def default_topology(geometry: GeometryParams | None = None) -> Topology:
     """The paper's layout: 12 magnets in 4 packages P1..P4 at (0, ±b, ±h), 6 pairs.
 
     Pairs 0–3 are the x pairs of P1–P4, pair 4 the two top y magnets (P1 positive), pair 5
-    the two bottom ones (P3 positive).
+    the two bottom ones (P3 positive). The same geometry gives the same (immutable)
+    :class:`Topology` object: building and checking one takes ~1 ms.
     """
     g = geometry if geometry is not None else GeometryParams()
-    b, h = g.rail_half_span, g.package_half_height
+    return _default_topology(g.rail_half_span, g.package_half_height)
+
+
+@lru_cache(maxsize=64)
+def _default_topology(b: float, h: float) -> Topology:
     acts: list[Actuator] = []
     acts += package_actuators("P1", (0.0, +b, +h), +1, 0, 4, +1)
     acts += package_actuators("P2", (0.0, -b, +h), -1, 1, 4, -1)

@@ -11,6 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .._cache import Memo
 from ..errors import SimulationError
 from ..model.carbody import (
     Load,
@@ -21,7 +22,7 @@ from ..model.carbody import (
 )
 from ..model.magnet import HybridMagnet
 from ..model.topology import Topology
-from ..params import MU0, Params
+from ..params import MU0, Params, section_key
 from .layout import (
     _C_BACKUP,
     _C_CB,
@@ -144,8 +145,24 @@ class PlantModel:
         return float(self.consts[_C_DELTA0])
 
 
+PLANT_SECTIONS = ("magnet", "coil", "amplifier", "gap", "car", "torsion")
+"""The parameter sections a :class:`PlantModel` depends on (its cache key, with the topology)."""
+
+
 def plant_model(params: Params, topology: Topology) -> PlantModel:
-    """Collect the arrays of the plant from parameters and topology."""
+    """Collect the arrays of the plant from parameters and topology.
+
+    The same sections (:data:`PLANT_SECTIONS`) and topology give the same (immutable)
+    :class:`PlantModel`, with its packed arrays computed once.
+    """
+    key = (section_key(params, PLANT_SECTIONS), topology)
+    return _PLANTS.get(key, lambda: _new_plant_model(params, topology))
+
+
+_PLANTS: Memo[PlantModel] = Memo(64)
+
+
+def _new_plant_model(params: Params, topology: Topology) -> PlantModel:
     mag = HybridMagnet.from_params(params)
     keys: list[tuple[float, float, float, int]] = []
     mag_point = []
@@ -243,7 +260,19 @@ class MassSegments:
 
 
 def mass_segments(params: Params, joins: Sequence[tuple[int, Load]]) -> MassSegments:
-    """Mass segments from loads joining at step indices (0 = aboard from the start)."""
+    """Mass segments from loads joining at step indices (0 = aboard from the start).
+
+    Cached on the car's parameters and the joins (the result is immutable).
+    """
+    joins = tuple((int(step), load) for step, load in joins)
+    key = (section_key(params, ("car",)), joins)
+    return _SEGMENTS.get(key, lambda: _new_mass_segments(params, joins))
+
+
+_SEGMENTS: Memo[MassSegments] = Memo(256)
+
+
+def _new_mass_segments(params: Params, joins: Sequence[tuple[int, Load]]) -> MassSegments:
     by_step: dict[int, list[Load]] = {}
     for step, load in joins:
         if step < 0:
