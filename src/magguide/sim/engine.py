@@ -80,6 +80,7 @@ from .layout import (
     ChunkInputs,
     KernelModel,
     KernelState,
+    KernelWork,
     OutputLayout,
     RawRun,
     StepGrid,
@@ -89,7 +90,13 @@ from .plant import MassSegments, PlantModel, mass_segments, plant_model
 
 
 class InputSchedule(Protocol):
-    """External inputs, evaluated vectorised on the step grid."""
+    """External inputs, evaluated vectorised on the step grid.
+
+    An input schedule may also offer ``force_pieces() -> (pieces, pointers, units)``, its
+    Q_ext as piecewise-linear columns (see
+    :meth:`magguide.sim.scenarios.ResolvedScenario.force_pieces`); the kernel then
+    evaluates Q_ext itself and :meth:`generalized_force` is not called.
+    """
 
     def generalized_force(self, t: np.ndarray) -> np.ndarray:
         """Q_ext [N, N·m], shape ``t.shape + (6,)``, at times t [s] (see :func:`stage_times`)."""
@@ -146,19 +153,13 @@ class Engine:
         controller is continuous).
         """
         p = self.plant
-        nm = p.n_magnets
         ts = np.full((1, 3), float(t))
-        qext = np.ascontiguousarray(self.inputs.generalized_force(ts), dtype=float)
-        rail = self.inputs.rail_offsets(ts)
-        if rail is None:
-            d_in = dd_in = np.zeros((1, 3, nm))
-        else:
-            d_in = np.ascontiguousarray(rail[0], dtype=float)
-            dd_in = np.ascontiguousarray(rail[1], dtype=float)
         U = np.zeros(p.n_pairs) if pair_voltages is None else np.asarray(pair_voltages, float)
         dX, _, _ = rhs_once(
-            self.continuous, self.kernel_model(), np.ascontiguousarray(X, dtype=float), qext,
-            d_in, dd_in, rail is not None, U, segment,
+            self.continuous, self.kernel_model(), np.ascontiguousarray(X, dtype=float),
+            self._stage_inputs(ts, np.zeros(10, dtype=np.int64), np.zeros((1, p.n_measurements)),
+                               False),
+            U, segment, float(t),
         )  # fmt: skip
         return dX
 
@@ -188,9 +189,14 @@ class Engine:
             ),
             dtype=float,
         )
+        pieces = getattr(self.inputs, "force_pieces", None)
+        if pieces is None:  # inputs given on the stage times only
+            fp, fptr, funits = np.zeros((1, 3)), np.zeros(1, dtype=np.int64), np.zeros((1, 6))
+        else:
+            fp, fptr, funits = (np.ascontiguousarray(a) for a in pieces())
         return KernelModel(
             geo, mag, pairs, p.index, consts, snz, self.segments.start, self.segments.packed,
-            self.controller.packed, sens_arr,
+            self.controller.packed, sens_arr, fp, fptr, funits,
         )  # fmt: skip
 
     def _kernel_state(self) -> KernelState:
@@ -209,21 +215,27 @@ class Engine:
             events=np.zeros((EVENT_CAPACITY, 4), dtype=np.int64),
         )
 
+    def _kernel_work(self, nx: int) -> KernelWork:
+        """Scratch arrays of a run (the kernels allocate nothing)."""
+        nm, npair, ny = self.plant.n_magnets, self.plant.n_pairs, self.plant.n_measurements
+        return KernelWork(
+            wm=np.zeros((8, nm)),
+            Q=np.zeros(8),
+            y=np.zeros(ny),
+            v=np.zeros(self.controller.n_states + ny + npair),
+            K=np.zeros((3, nx)),
+            Xs=np.zeros(nx),
+            qd=np.zeros(6),
+        )
+
     def _chunk_inputs(
         self, grid: StepGrid, k0: int, n: int, final: bool, rng: np.random.Generator
     ) -> ChunkInputs:
         """Stage inputs, noise rows and the grid vector of the steps k0 .. k0+n−1."""
-        nm, ny = self.plant.n_magnets, self.plant.n_measurements
+        ny = self.plant.n_measurements
         sens = self.sensors
         assert sens is not None
         ts = stage_times(k0, max(n, 1), grid.step)
-        qext = np.ascontiguousarray(self.inputs.generalized_force(ts), dtype=float)
-        rail = self.inputs.rail_offsets(ts)
-        if rail is None:
-            d_in = dd_in = np.zeros((1, 3, max(1, nm)))
-        else:
-            d_in = np.ascontiguousarray(rail[0], dtype=float)
-            dd_in = np.ascontiguousarray(rail[1], dtype=float)
         # samples taken in this chunk: steps k0 .. k0+n−1 (and k0+n when final); chunks
         # start on samples, so each sample draws its noise row exactly once
         sample0 = -(-k0 // grid.substeps)
@@ -234,13 +246,31 @@ class Engine:
         else:
             noise = np.zeros((1, ny))
         nxc = self.controller.n_states if self.continuous else 0
-        ixc = 12 + nm
+        ixc = 12 + self.plant.n_magnets
         gridv = np.array(
             [k0, n, int(final), grid.substeps, grid.output_every, int(self.continuous), ixc,
              nxc, ixc + nxc, sample0],
             dtype=np.int64,
         )  # fmt: skip
-        return ChunkInputs(gridv, qext, d_in, dd_in, rail is not None, noise, noisy)
+        return self._stage_inputs(ts, gridv, noise, noisy)
+
+    def _stage_inputs(
+        self, ts: np.ndarray, gridv: np.ndarray, noise: np.ndarray, noisy: bool
+    ) -> ChunkInputs:
+        """The inputs at the stage times ``ts`` (n, 3): Q_ext unless the inputs give it as
+        force pieces (:meth:`kernel_model`), the rail offsets if any."""
+        nm = self.plant.n_magnets
+        if hasattr(self.inputs, "force_pieces"):  # evaluated by the kernel
+            qext = np.zeros((0, 3, 6))
+        else:
+            qext = np.ascontiguousarray(self.inputs.generalized_force(ts), dtype=float)
+        rail = self.inputs.rail_offsets(ts)
+        if rail is None:
+            d_in = dd_in = np.zeros((0, 3, max(1, nm)))
+        else:
+            d_in = np.ascontiguousarray(rail[0], dtype=float)
+            dd_in = np.ascontiguousarray(rail[1], dtype=float)
+        return ChunkInputs(gridv, qext, d_in, dd_in, noise, noisy)
 
     def _check_grid(self, grid: StepGrid) -> None:
         ctrl = self.controller
@@ -275,6 +305,7 @@ class Engine:
         chunk = self._chunk_steps(grid, chunk_steps)
         model = self.kernel_model(grid.step)
         state = self._kernel_state()
+        work = self._kernel_work(state.X.shape[0])
         istate = state.istate
         out = np.zeros((grid.n_rows, layout.width))
         events: list[tuple[int, int, int, int]] = []
@@ -287,7 +318,8 @@ class Engine:
             n = min(chunk, grid.n_steps - k0)
             final = k0 + n >= grid.n_steps
             istate[_I_NEV] = 0
-            taken = kernel(model, state, self._chunk_inputs(grid, k0, n, final, rng), out)
+            inputs = self._chunk_inputs(grid, k0, n, final, rng)
+            taken = kernel(model, state, work, inputs, out)
             events.extend(tuple(int(v) for v in e) for e in state.events[: istate[_I_NEV]])
             if istate[_I_STATUS] != STATUS_OK:
                 stop_step = k0 + taken

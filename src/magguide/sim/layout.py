@@ -74,6 +74,9 @@ class KernelModel(NamedTuple):
     body: np.ndarray  # (n_seg, 96) M⁻¹, first moments, inertia, jump of each segment
     ctl: np.ndarray  # (nxc + np, nxc + ny + np) controller matrix
     sens: np.ndarray  # (3, ny) sensor filter coefficient, quantisation, processing flag
+    fpieces: np.ndarray  # (n, 3) piecewise-linear force columns: start, value, slope
+    fptr: np.ndarray  # (n_col + 1,) int64 first piece of each column
+    funits: np.ndarray  # (n_col, 6) generalised force per unit of each column
 
 
 class KernelState(NamedTuple):
@@ -89,15 +92,26 @@ class KernelState(NamedTuple):
     events: np.ndarray  # (EVENT_CAPACITY, 4) int64 transitions: step, magnet, kind, on
 
 
+class KernelWork(NamedTuple):
+    """Scratch arrays of the step kernels (which allocate nothing themselves)."""
+
+    wm: np.ndarray  # (8, nm) magnet quantities
+    Q: np.ndarray  # (8,) generalised force, contact and rail power
+    y: np.ndarray  # (ny,) measurements
+    v: np.ndarray  # controller work vector (x_c, y, U_sat − U)
+    K: np.ndarray  # (3, nx) stage derivatives
+    Xs: np.ndarray  # (nx,) stage state
+    qd: np.ndarray  # (6,) velocities when a load joins
+
+
 class ChunkInputs(NamedTuple):
     """The inputs of the steps of one chunk."""
 
     grid: np.ndarray  # int64: k0, n_steps, final, n_sub, n_out, continuous, ixc, nxc, iacc,
     #                   sample0
-    qext: np.ndarray  # (n, 3, 6) generalised external force at the RK stages
-    d_in: np.ndarray  # (n, 3, nm) rail offsets at the stages (or (1, 3, nm) unused)
+    qext: np.ndarray  # (n, 3, 6) generalised external force at the stages (0 rows: none)
+    d_in: np.ndarray  # (n, 3, nm) rail offsets at the stages (0 rows: none)
     dd_in: np.ndarray  # their rates
-    has_rail: bool
     noise: np.ndarray  # (n_samples, ny) measurement noise rows (or (1, ny) unused)
     has_noise: bool
 

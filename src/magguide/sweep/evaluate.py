@@ -230,6 +230,10 @@ class RailShift:
         """Q_ext of the scenario [N, N·m]."""
         return self.inputs.generalized_force(t)
 
+    def force_pieces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Q_ext of the scenario as piecewise-linear columns (the kernel evaluates them)."""
+        return self.inputs.force_pieces()
+
     def rail_offsets(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(d, ḋ) per magnet [m, m/s]: constant offsets, zero rate."""
         t = np.asarray(t, dtype=float)

@@ -58,16 +58,17 @@ import csv
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..._cache import Memo
 from ...errors import ConfigError
 from ...model.carbody import Load, generalized_force, load_weight_force
-from ...params import GeometryParams, Params, default_params, read_toml
+from ...params import GeometryParams, Params, default_params, frozen, read_toml
 
 PROFILES: tuple[str, ...] = ("step", "pulse", "ramp", "table")
 """Force profiles."""
@@ -202,6 +203,31 @@ class ForceSpec:
         if self.end is not None:
             out.append(self.end)
         return sorted(set(out))
+
+    def pieces(self) -> np.ndarray:
+        """The profile as linear pieces, shape (n, 3): start [s], value there [N], slope [N/s].
+
+        Zero before the first piece, each piece holding until the next: :meth:`value` up to
+        rounding (the compiled engine evaluates this form at its stage times).
+
+        Examples
+        --------
+        >>> ForceSpec((0, 0, 0), (1, 0, 0), 100.0, "ramp", start=1.0, rise=2.0).pieces().tolist()
+        [[1.0, 0.0, 50.0], [3.0, 100.0, 0.0]]
+        """
+        s, m = self.start, self.magnitude
+        if self.profile in ("step", "pulse"):
+            rows = [(s, m, 0.0)]
+        elif self.profile == "ramp":
+            rows = [(s, 0.0, m / self.rise), (s + self.rise, m, 0.0)]
+        else:  # linear between the table's rows, its last value after them, 0 before
+            tab = np.asarray(self.table, dtype=float)
+            slopes = np.diff(tab[:, 1]) / np.diff(tab[:, 0])
+            pairs = zip(tab[:, 0], tab[:, 1], [*slopes, 0.0], strict=True)
+            rows = [(s + t, m * v, m * k) for t, v, k in pairs]
+        if self.end is not None:
+            rows = [r for r in rows if r[0] < self.end] + [(self.end, 0.0, 0.0)]
+        return np.array(rows, dtype=float)
 
     def generalized(self) -> np.ndarray:
         """Generalised force [6] of a unit force along the direction at the point."""
@@ -361,6 +387,10 @@ class Scenario:
 
     def snapped(self, step: float) -> Scenario:
         """Starts and ends of forces and loads moved to the nearest multiple of ``step`` [s]."""
+        key = (self, frozen(dict(self.parameters)), float(step))
+        return _SNAPPED.get(key, lambda: self._snapped(step))
+
+    def _snapped(self, step: float) -> Scenario:
 
         def snap(t: float) -> float:
             return round(t / step) * step
@@ -378,6 +408,9 @@ class Scenario:
     def resolve(self, params: Params) -> ResolvedScenario:
         """Concrete generalised forces and loads for a parameter set."""
         return ResolvedScenario(self, params)
+
+
+_SNAPPED: Memo[Scenario] = Memo(64)
 
 
 @dataclass(frozen=True)
@@ -419,6 +452,23 @@ class ResolvedScenario:
             out += column[..., None] * unit
         return out
 
+    def force_pieces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Q_ext as columns of piecewise-linear profiles: (pieces, pointers, unit forces).
+
+        Column c (a force, or a load's weight from its start on) is
+        ``pieces[pointers[c]:pointers[c + 1]]`` (rows start [s], value, slope; see
+        :meth:`ForceSpec.pieces`) times ``units[c]`` [N, N·m per unit]. The engine evaluates
+        this form itself, instead of :meth:`generalized_force` on every step's stage times
+        (0.4 ms of numpy per simulated second of the wall impact).
+        """
+        blocks = [f.pieces() for f in self.scenario.forces]
+        blocks += [np.array([[start, 1.0, 0.0]]) for start, _ in self._weights]
+        units = list(self._unit_forces) + [w for _, w in self._weights]
+        ptr = np.cumsum([0] + [b.shape[0] for b in blocks]).astype(np.int64)
+        pieces = np.vstack(blocks) if blocks else np.zeros((1, 3))
+        units_arr = np.array(units, dtype=float).reshape(-1, 6) if units else np.zeros((1, 6))
+        return pieces, ptr, units_arr
+
     def rail_offsets(self, t: np.ndarray) -> None:
         """No rail-surface offsets in these load cases (straight, perfect rails)."""
         return None
@@ -437,6 +487,11 @@ class ResolvedScenario:
 
 def builtin_scenarios() -> dict[str, Path]:
     """Built-in scenario names and their TOML files (package data)."""
+    return dict(_builtin_scenarios())
+
+
+@lru_cache(maxsize=1)
+def _builtin_scenarios() -> dict[str, Path]:
     root = resources.files(__name__)
     return {
         p.name.removesuffix(".toml"): Path(str(p))
@@ -459,14 +514,28 @@ def load_scenario(source: str | Path | Scenario) -> Scenario:
         raise ConfigError(f"scenario = {source!r}: must be a name, a path or a Scenario")
     builtins = builtin_scenarios()
     if isinstance(source, str) and source in builtins:
-        return scenario_from_toml(builtins[source])
+        return _read_scenario(builtins[source])
     path = Path(source)
     if path.suffix.lower() == ".toml" or path.exists():
-        return scenario_from_toml(path)
+        return _read_scenario(path)
     raise ConfigError(
         f"scenario {str(source)!r}: not a built-in ({', '.join(sorted(builtins))}) "
         "nor a .toml file"
     )
+
+
+_SCENARIOS: Memo[Scenario] = Memo(64)
+
+
+def _read_scenario(path: Path) -> Scenario:
+    """:func:`scenario_from_toml`, kept while the file is unchanged (a TOML parse and the
+    validation of its parameter sections take ~0.3 ms)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return scenario_from_toml(path)  # raises the one-line error
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    return _SCENARIOS.get(key, lambda: scenario_from_toml(path))
 
 
 def scenario_from_toml(path: str | Path) -> Scenario:
