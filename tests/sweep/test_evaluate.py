@@ -19,6 +19,7 @@ from magguide.sweep.evaluate import (
     build_evaluator,
     flatten,
     linear_stability,
+    windowed_metrics,
 )
 from magguide.sweep.spec import RAIL_FACES
 
@@ -99,9 +100,9 @@ def test_car_follows_a_shifted_rail_blade(evaluator):
     e = 0.2e-3
     case = Case(0, {"rail_offset.pos_xp": e, "rail_offset.pos_xn": e})
     res, settle = evaluator.run(case)
-    assert settle == 1.0 and res.completed
+    assert settle == 0.0 and res.completed  # it starts from its static equilibrium
     b = default_params().geometry.rail_half_span
-    k = int(np.searchsorted(res.time, settle)) - 1  # just before the wall impact starts
+    k = int(np.searchsorted(res.time, 0.1)) - 1  # just before the wall impact starts
     x, y, alpha, beta, gamma, phi = res.q[k]
     assert x == pytest.approx(e / 2, rel=1e-3)
     assert gamma == pytest.approx(-e / (2 * b), rel=1e-3)
@@ -124,6 +125,24 @@ def test_windowed_metrics_of_a_settled_car_equal_the_plain_metrics(evaluator):
     assert out["max_current"][0] == pytest.approx(ref["max_current"], rel=1e-2)
     assert out["coil_energy"][0] == pytest.approx(ref["coil_energy"], rel=1e-4)
     assert out["touchdown"] == [False] and math.isfinite(out["x.settling_time"][0])
+
+
+def test_equilibrium_start_equals_a_long_settling():
+    # each case starts from its static equilibrium; simulating 20 s of settling instead (the
+    # loaded car's slowest mode, about -3.9 ± 24j rad/s, decays by e^-78) gives the same
+    # metrics, taken on the same output samples
+    vary = {"load.mass": [150.0, 900.0], "load.x": [0.1, -0.15], "load.y": [-0.12, 0.08]}
+    spec = SweepSpec.model_validate({"duration": DURATION, "vary": vary})
+    ev, long = build_evaluator(spec), build_evaluator(spec.with_changes(settle=20.0))
+    start = ev.scenario.disturbance_start
+    for i in (0, 5):  # a light load at +x and a heavy one at -x (bits of i pick the values)
+        case = Case(i, {k: v[(i >> b) & 1] for b, (k, v) in enumerate(vary.items())})
+        res, settle = ev.run(case)
+        ref, ref_settle = long.run(case)
+        assert settle == 0.0 and ref_settle == 20.0
+        got, want = windowed_metrics(res, 0.0, start), windowed_metrics(ref, 20.0, start)
+        for name, value in want.items():
+            assert got[name] == pytest.approx(value, rel=1e-6, abs=1e-15), name
 
 
 def test_spec_checks_at_build_time():

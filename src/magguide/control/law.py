@@ -189,7 +189,9 @@ class LinearController:
         K = feedback.gains
         kz, kq, kv, kth = K[:, 0], K[:, 1], K[:, 2], K[:, 3]
         tt = tracking_times(K)
-        aw = np.where(np.isfinite(tt) & (kz != 0), 1.0 / (kz * tt), 0.0) if anti_windup else 0 * kz
+        with np.errstate(divide="ignore", invalid="ignore"):  # no integrator: kz·tt = 0·inf
+            aw = np.where(np.isfinite(tt) & (kz != 0), 1.0 / (kz * tt), 0.0)
+        aw = aw if anti_windup else 0 * kz
         Dc_glob = -np.hstack([kq[:, None] * P, kv[:, None] * P, kth[:, None] * P])
         ny = 3 * npair
         Bc_z = np.hstack([P, np.zeros((6, 2 * npair))])

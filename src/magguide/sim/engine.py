@@ -65,6 +65,7 @@ from ..control.law import LinearController, tracking_times
 from ..errors import SimulationError
 from ..model.sensors import SensorChain
 from ._kernels import rhs_once, run_chunk_continuous, run_chunk_digital
+from .equilibrium import Equilibrium
 from .layout import (
     _C_STEP,
     _I_DROPPED,
@@ -117,6 +118,9 @@ class Engine:
     inputs : InputSchedule
     sensors : SensorChain, optional
         Digital measurement path; ideal by default.
+    start : Equilibrium, optional
+        State to start from (:func:`magguide.sim.equilibrium.static_equilibrium`); default
+        the working point at rest, :meth:`initial_state`.
     """
 
     plant: PlantModel
@@ -124,6 +128,7 @@ class Engine:
     segments: MassSegments
     inputs: InputSchedule
     sensors: SensorChain | None = None
+    start: Equilibrium | None = None
 
     def __post_init__(self) -> None:
         if self.sensors is None:
@@ -204,10 +209,19 @@ class Engine:
         nm, ny = self.plant.n_magnets, self.plant.n_measurements
         extremes = np.zeros((3, nm))
         extremes[0] = np.inf
+        start = self.start
+        if start is None:
+            X, xc, Upair = self.initial_state(), np.zeros(self.controller.n_states), None
+        else:
+            X, xc, Upair = (
+                start.state(self.continuous),
+                start.controller_state,
+                start.pair_voltages,
+            )
         return KernelState(
-            X=self.initial_state(),
-            xc=np.zeros(0 if self.continuous else self.controller.n_states),
-            Upair=np.zeros(self.plant.n_pairs),
+            X=np.array(X, dtype=float),
+            xc=np.array(xc, dtype=float) if not self.continuous else np.zeros(0),
+            Upair=np.zeros(self.plant.n_pairs) if Upair is None else np.array(Upair, dtype=float),
             yf=np.zeros(ny),
             istate=np.zeros(5, dtype=np.int64),
             flags=np.zeros(nm, dtype=np.int64),
@@ -307,7 +321,7 @@ class Engine:
         state = self._kernel_state()
         work = self._kernel_work(state.X.shape[0])
         istate = state.istate
-        out = np.zeros((grid.n_rows, layout.width))
+        out = np.empty((grid.n_rows, layout.width))  # every row is written (np.zeros: +0.2 ms)
         events: list[tuple[int, int, int, int]] = []
         rng = np.random.default_rng(self.sensors.seed)
         kernel = run_chunk_continuous if self.continuous else run_chunk_digital

@@ -21,7 +21,7 @@ from ..model.carbody import (
     structural_stiffness,
 )
 from ..model.magnet import HybridMagnet
-from ..model.topology import Topology
+from ..model.topology import Topology, displacement_jacobian
 from ..params import MU0, Params, section_key
 from .layout import (
     _C_BACKUP,
@@ -128,6 +128,16 @@ class PlantModel:
         if snz.shape[0] == 0:
             snz = np.zeros((1, 4))
         return geo, mag, pairs.astype(np.int64), snz
+
+    @cached_property
+    def gap_rows(self) -> np.ndarray:
+        """(n_magnets, 6): ``−∂δ_j/∂q`` at the working point, ``n_jᵀ ∂u(r_j)/∂q`` at q = 0."""
+        return np.array(
+            [
+                self.mag_normal[j] @ displacement_jacobian(self.points[k], int(self.point_half[k]))
+                for j, k in enumerate(self.mag_point)
+            ]
+        )
 
     @property
     def n_pairs(self) -> int:

@@ -16,12 +16,15 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
+import numpy as np
+
 from ..control.law import LinearController, StateFeedback
-from ..errors import ConfigError
+from ..errors import ConfigError, MagGuideError
+from ..model.carbody import Load
 from ..model.sensors import SensorChain
 from ..model.topology import Topology, default_topology
 from ..params import Params
@@ -29,7 +32,7 @@ from .engine import Engine
 from .layout import StepGrid
 from .plant import mass_segments, plant_model
 from .results import Results
-from .scenarios import ResolvedScenario, Scenario, load_scenario
+from .scenarios import LoadSpec, ResolvedScenario, Scenario, load_scenario
 
 CONTROLLERS: tuple[str, ...] = ("digital", "continuous")
 """Controller kinds of :func:`simulate`."""
@@ -124,11 +127,7 @@ def prepare(
     anti_windup: bool = True,
 ) -> Setup:
     """Resolve scenario, parameters and controller into an engine ready to run."""
-    sc = load_scenario(scenario)
-    if duration is not None:
-        if isinstance(duration, bool) or not isinstance(duration, int | float) or not duration > 0:
-            raise ConfigError(f"duration = {duration!r}: must be > 0 s")
-        sc = sc.with_duration(float(duration))
+    sc = _scenario(scenario, duration)
     p = sc.apply_parameters(params)
     topo = default_topology(p.geometry)
     fb, label = resolve_feedback(controller, p, topo)
@@ -220,18 +219,193 @@ def run_setup(
 ) -> Results:
     """Run a prepared :class:`Setup` on the compiled engine.
 
-    ``chunk_time``: simulated time per kernel call [s]; by default :data:`CHUNK_TIME` with
-    ``progress`` (its granularity), twice that without: few kernel calls, while the chunk's
-    input arrays stay in cache and are reused by the allocator (a 2 s chunk faulted in ~7 MB
-    of fresh pages per run: +1 ms of 18).
+    ``chunk_time``: simulated time per kernel call [s] (``inf``: one call); by default
+    :data:`CHUNK_TIME` with ``progress`` (its granularity), twice that without: few kernel
+    calls, while the input arrays of a chunk (inputs given on the stage times, such as a
+    travel's rails) stay in cache and are reused by the allocator.
     """
     grid = setup.grid
     if chunk_time is None:
         chunk_time = CHUNK_TIME if progress is not None else 2 * CHUNK_TIME
-    chunk = max(1, int(round(chunk_time / grid.step)))
+    chunk = max(1, int(round(min(chunk_time, grid.duration) / grid.step)))
     cb = None if progress is None else (lambda t: progress(t, grid.duration))
     raw = setup.engine.run(grid, chunk_steps=chunk, progress=cb)
     return Results.from_raw(raw, setup.engine.plant.names, **setup.results_info())
 
 
-__all__ = ["CONTROLLERS", "Setup", "assemble", "prepare", "run_setup", "simulate"]
+# -- many cases of one scenario ----------------------------------------------------------------
+
+STARTS: tuple[str, ...] = ("equilibrium", "rest")
+"""How :func:`simulate_batch` starts a case that carries loads or rail offsets."""
+
+
+@dataclass(frozen=True)
+class RailShift:
+    """An input schedule plus constant gap offsets from shifted rail faces.
+
+    Implements :class:`magguide.sim.engine.InputSchedule` around ``inputs``.
+    """
+
+    inputs: Any
+    offsets: np.ndarray  # (n_magnets,) d_j [m]
+
+    def generalized_force(self, t: np.ndarray) -> np.ndarray:
+        """Q_ext of the wrapped inputs [N, N·m]."""
+        return self.inputs.generalized_force(t)
+
+    def force_pieces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Q_ext of the wrapped inputs as piecewise-linear columns (the kernel evaluates them)."""
+        return self.inputs.force_pieces()
+
+    def rail_offsets(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(d, ḋ) per magnet [m, m/s]: constant offsets, zero rate."""
+        t = np.asarray(t, dtype=float)
+        d = np.broadcast_to(self.offsets, t.shape + self.offsets.shape).copy()
+        return d, np.zeros_like(d)
+
+
+@dataclass(frozen=True)
+class BatchCase:
+    """One case of :func:`simulate_batch`.
+
+    Parameters
+    ----------
+    params : Params
+        Its parameter set (the scenario's own sections are applied on top).
+    loads : tuple of Load
+        Loads standing on the car from t = 0 (besides the scenario's own).
+    rail_offsets : ndarray, optional
+        Constant gap offset d_j of each magnet [m] (shifted rail faces), or None.
+    sensors : SensorChain, optional
+        Its digital measurement path (default ideal).
+    """
+
+    params: Params
+    loads: tuple[Load, ...] = ()
+    rail_offsets: np.ndarray | None = None
+    sensors: SensorChain | None = None
+
+
+def simulate_batch(
+    scenario: str | Scenario,
+    cases: Sequence[BatchCase | Params],
+    *,
+    controller: str | StateFeedback | object = "digital",
+    duration: float | None = None,
+    start: str = "equilibrium",
+) -> list[Results | MagGuideError]:
+    """Simulate one scenario for many cases (parameters, standing loads, rail offsets).
+
+    What the cases share is made once: the scenario (read, cut to ``duration``, snapped to
+    the step grid), the controller (a given law, or a design cached on its parameter
+    sections, see :func:`magguide.control.design.design_controller`), the plant models of
+    equal parameter sections. Each case with loads or rail offsets starts, with
+    ``start="equilibrium"``, from its static equilibrium under them
+    (:func:`magguide.sim.equilibrium.static_equilibrium`): at rest, the controller in steady
+    state, so no settling needs to be simulated; its results' disturbance is then the
+    scenario's own. With ``start="rest"`` it starts at the working point and the loads are
+    set down at t = 0. Each case runs in one call of the compiled kernel.
+
+    Parameters
+    ----------
+    scenario : str, path or Scenario
+        As for :func:`simulate`.
+    cases : sequence of BatchCase or Params
+        A bare Params is a case without loads or rail offsets.
+    controller : {'digital', 'continuous'} or StateFeedback or Design
+        As for :func:`simulate`; a given law is the same for every case.
+    duration : float, optional
+        Simulated time [s] instead of the scenario's.
+    start : {'equilibrium', 'rest'}
+        Where a case with loads or rail offsets starts.
+
+    Returns
+    -------
+    list
+        Per case its :class:`Results`, or the :class:`~magguide.errors.MagGuideError` that
+        stopped it (for example no static equilibrium within the amplifiers' limits), so
+        that one bad case does not stop the others.
+
+    Raises
+    ------
+    ConfigError
+        Unknown scenario or start, invalid duration.
+
+    Examples
+    --------
+    >>> from magguide import default_params
+    >>> from magguide.model.carbody import Load
+    >>> p = default_params()
+    >>> floor = p.geometry.floor_height
+    >>> cases = [BatchCase(p, (Load(m, (0.1, 0.1, floor)),)) for m in (200.0, 600.0)]
+    >>> runs = simulate_batch("wall-impact", cases, duration=0.5)
+    >>> [round(r.metrics().coordinates["x"].peak * 1e3, 3) for r in runs]
+    [0.439, 0.429]
+    """
+    if start not in STARTS:
+        raise ConfigError(f"start = {start!r}: must be one of {', '.join(STARTS)}")
+    sc = _scenario(scenario, duration)
+    out: list[Results | MagGuideError] = []
+    for case in cases:
+        if not isinstance(case, BatchCase):
+            case = BatchCase(case)
+        try:
+            out.append(run_setup(case_setup(sc, case, controller, start), chunk_time=np.inf))
+        except MagGuideError as exc:
+            out.append(exc)
+    return out
+
+
+def case_setup(sc: Scenario, case: BatchCase, controller, start: str = "equilibrium") -> Setup:
+    """The :class:`Setup` of one case of :func:`simulate_batch` (ready to run).
+
+    Raises
+    ------
+    SimulationError
+        ``start="equilibrium"`` and the case has no static equilibrium.
+    """
+    from .equilibrium import static_equilibrium
+
+    standing = tuple(
+        LoadSpec(ld.mass, position=ld.position, start=0.0, label=f"standing load {i + 1}")
+        for i, ld in enumerate(case.loads)
+    )
+    run_sc = replace(sc, loads=standing + sc.loads) if standing else sc
+    setup = prepare(run_sc, params=case.params, controller=controller)
+    engine = setup.engine
+    rails = case.rail_offsets is not None and bool(np.any(case.rail_offsets))
+    if rails:
+        offsets = np.asarray(case.rail_offsets, dtype=float)
+        engine = replace(engine, inputs=RailShift(setup.inputs, offsets))
+    if case.sensors is not None:
+        engine = replace(engine, sensors=case.sensors)
+    if start == "equilibrium" and (standing or rails):
+        engine = replace(engine, start=static_equilibrium(engine))
+        # standing from the start, at rest: the loads are no disturbance of the scenario
+        ends = [f.end for f in sc.forces if f.end is not None]
+        setup = replace(setup, disturbance=(sc.disturbance_start, max(ends) if ends else None))
+    return replace(setup, engine=engine)
+
+
+def _scenario(scenario: str | Scenario, duration: float | None) -> Scenario:
+    sc = load_scenario(scenario)
+    if duration is not None:
+        if isinstance(duration, bool) or not isinstance(duration, int | float) or not duration > 0:
+            raise ConfigError(f"duration = {duration!r}: must be > 0 s")
+        sc = sc.with_duration(float(duration))
+    return sc
+
+
+__all__ = [
+    "CONTROLLERS",
+    "STARTS",
+    "BatchCase",
+    "RailShift",
+    "Setup",
+    "assemble",
+    "case_setup",
+    "prepare",
+    "run_setup",
+    "simulate",
+    "simulate_batch",
+]

@@ -14,16 +14,19 @@ For each case, :class:`SimulationEvaluator`
    :func:`~magguide.sim.simulation.run_setup`, the compiled engine) and records the metrics of
    :meth:`magguide.sim.results.Results.metrics`.
 
-A load and rail-face offsets are present from t = 0; the scenario's forces and loads are
-delayed by ``settle`` seconds, so they act on the car once it has settled under the load,
-and the metrics are then taken over the scenario's window only: peaks of the coordinates
-relative to their value at the scenario's start, 2 % settling counted from the first
-disturbance, gap, current and voltage extremes over the window's output samples
-(``simulation.output_rate``), the coil energy of the window; touchdown and saturation over
-the whole run (a touchdown while loading is a touchdown). Without settling (no load, no
-rail offset, or ``settle = 0``) the metrics are exactly those of ``Results.metrics()``
-(extremes at every integration step). A settling time is ``inf`` when the coordinate has
-not settled by the end of the run.
+A load and rail-face offsets are present from t = 0, and the case starts from the car's
+static equilibrium under them (:func:`magguide.sim.equilibrium.static_equilibrium`: at
+rest, the controller in steady state), so the scenario acts on the settled car at once and
+the metrics are exactly those of ``Results.metrics()`` (extremes at every integration
+step). A case whose load the amplifiers cannot hold has no equilibrium and fails with that
+reason. With an explicit ``settle`` [s] the spec asks for the former way instead: the car
+starts at rest without the load, which is set down at t = 0; the scenario's forces and
+loads are delayed by ``settle``, and the metrics are then taken over the scenario's window
+only: peaks of the coordinates relative to their value at the scenario's start, 2 %
+settling counted from the first disturbance, gap, current and voltage extremes over the
+window's output samples (``simulation.output_rate``), the coil energy of the window;
+touchdown and saturation over the whole run (a touchdown while loading is a touchdown). A
+settling time is ``inf`` when the coordinate has not settled by the end of the run.
 
 Everything the cases share is made once, in :func:`build_evaluator`: the parameters, the
 parsed scenario and the fixed design; the evaluator is sent to each worker once.
@@ -42,12 +45,10 @@ import numpy as np
 from ..control.law import StateFeedback
 from ..errors import ConfigError
 from ..model.carbody import Load
+from ..model.topology import default_topology
 from ..params import Params, load_params
 from .cases import COORDINATE_NAMES, Case, CaseFailure
 from .spec import LOAD_KEYS, RAIL_FACES, RAIL_KEYS, SweepSpec
-
-DEFAULT_SETTLE = 1.0
-"""Settling time [s] before the scenario when a case has a load or rail offsets."""
 
 LINEAR_METRICS = ("stable", "slowest_pole")
 """Metrics of the linearised closed loop; all others need the simulation."""
@@ -100,10 +101,9 @@ class SimulationEvaluator:
         return Load(float(mass), (float(values["load.x"]), float(values["load.y"]), z))
 
     def settle_time(self, load: Load | None, rails: tuple[float, ...]) -> float:
-        """Seconds before the scenario starts (see :class:`~magguide.sweep.spec.SweepSpec`)."""
-        if self.spec.settle is not None:
-            return self.spec.settle
-        return DEFAULT_SETTLE if (load is not None or any(rails)) else 0.0
+        """Seconds of simulated settling before the scenario: the spec's ``settle``, else 0
+        (the case starts from its static equilibrium; see the module docstring)."""
+        return self.spec.settle if self.spec.settle is not None else 0.0
 
     def controller(self, params: Params, loads: tuple[Load, ...]) -> StateFeedback:
         """The fixed control law, or the law of a new design for this case."""
@@ -160,11 +160,13 @@ class SimulationEvaluator:
         load: Load | None = None,
     ):
         """Simulate one case; return its :class:`~magguide.sim.results.Results` and the settling
-        time [s] the scenario was delayed by (to look at a case closely, e.g. the worst).
+        time [s] the scenario was delayed by (0: it starts from the static equilibrium), to
+        look at a case closely, e.g. the worst.
 
         ``params``, ``feedback`` and ``load`` default to the case's own.
         """
-        from ..sim.simulation import prepare, run_setup
+        from ..errors import SimulationError
+        from ..sim.simulation import BatchCase, case_setup, run_setup
 
         if params is None:
             params = self.case_params(case)
@@ -173,16 +175,19 @@ class SimulationEvaluator:
             feedback = self.controller(params, () if load is None else (load,))
         rails = case.rail_offsets()
         settle = self.settle_time(load, rails)
-        scenario = _delayed(self.scenario, settle, load)
-        setup = prepare(scenario, params=params, controller=feedback)
-        engine = setup.engine
-        if any(rails):
-            engine = replace(
-                engine, inputs=RailShift(setup.inputs, _gap_offsets(rails, setup.topology))
-            )
+        scenario = _delayed(self.scenario, settle, None)
+        run_params = self.scenario.apply_parameters(params)
+        sensors = None
         if self.spec.controller.sensing == "noisy":
-            engine = replace(engine, sensors=self._sensors(case, setup))
-        return run_setup(replace(setup, engine=engine)), settle
+            sensors = self._sensors(case, run_params, feedback)
+        topo = default_topology(run_params.geometry)
+        offsets = _gap_offsets(rails, topo) if any(rails) else None
+        one = BatchCase(params, () if load is None else (load,), offsets, sensors)
+        try:
+            setup = case_setup(scenario, one, feedback, "rest" if settle > 0 else "equilibrium")
+        except SimulationError as exc:
+            raise CaseFailure(f"no static equilibrium under the load: {exc}") from None
+        return run_setup(setup, chunk_time=np.inf), settle
 
     def warm_up(self) -> None:
         """Run the undisturbed car for two controller samples on the base parameters, so that
@@ -195,15 +200,15 @@ class SimulationEvaluator:
         quiet = replace(self.scenario, forces=(), loads=(), duration=2 * T)
         run_setup(prepare(quiet, params=self.base, controller=feedback))
 
-    def _sensors(self, case: Case, setup):
+    def _sensors(self, case: Case, params: Params, feedback: StateFeedback):
         from ..control.observer import sensor_model
 
         draw = case.index % self.spec.draws
         seed = int(
             np.random.SeedSequence(self.spec.seed, spawn_key=(draw, 1)).generate_state(1)[0]
         )
-        T = setup.feedback.sample_time
-        return sensor_model(setup.params, T, setup.topology.n_pairs).chain(seed)
+        n_pairs = default_topology(params.geometry).n_pairs
+        return sensor_model(params, feedback.sample_time, n_pairs).chain(seed)
 
     def describe(self) -> dict[str, Any]:
         """What determines the results besides the spec (checked on resume)."""
@@ -214,31 +219,6 @@ class SimulationEvaluator:
         }
         text = json.dumps(data, sort_keys=True, default=str)
         return {"kind": "simulation", "hash": hashlib.sha256(text.encode()).hexdigest()[:16]}
-
-
-@dataclass(frozen=True)
-class RailShift:
-    """The scenario's inputs plus constant gap offsets from shifted rail faces.
-
-    Implements :class:`magguide.sim.engine.InputSchedule`.
-    """
-
-    inputs: Any
-    offsets: np.ndarray  # (n_magnets,) d_j [m]
-
-    def generalized_force(self, t: np.ndarray) -> np.ndarray:
-        """Q_ext of the scenario [N, N·m]."""
-        return self.inputs.generalized_force(t)
-
-    def force_pieces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Q_ext of the scenario as piecewise-linear columns (the kernel evaluates them)."""
-        return self.inputs.force_pieces()
-
-    def rail_offsets(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(d, ḋ) per magnet [m, m/s]: constant offsets, zero rate."""
-        t = np.asarray(t, dtype=float)
-        d = np.broadcast_to(self.offsets, t.shape + self.offsets.shape).copy()
-        return d, np.zeros_like(d)
 
 
 def linear_stability(
@@ -262,7 +242,6 @@ def linear_stability(
     """
     from ..control.analysis import mimo_closed_loop
     from ..control.design import Design
-    from ..model.topology import default_topology
 
     plant = Design(
         method="given",
@@ -287,8 +266,8 @@ def _gap_offsets(rails: tuple[float, ...], topology) -> np.ndarray:
     return fm.sign * e[fm.rail, fm.face]
 
 
-def _delayed(scenario, settle: float, load: Load | None):
-    """The scenario shifted by ``settle`` with ``load`` standing from t = 0."""
+def _delayed(scenario, settle: float, load: Load | None = None):
+    """The scenario shifted by ``settle`` with ``load`` set down at t = 0."""
     from ..sim.scenarios import LoadSpec
 
     if settle == 0 and load is None:
@@ -426,11 +405,9 @@ def build_evaluator(spec: SweepSpec) -> SimulationEvaluator:
 
 
 __all__ = [
-    "DEFAULT_SETTLE",
     "LINEAR_METRICS",
     "RAIL_FACES",
     "RAIL_KEYS",
-    "RailShift",
     "SimulationEvaluator",
     "build_evaluator",
     "flatten",

@@ -241,9 +241,10 @@ class SweepSpec(_Model):
     duration : float, optional
         Simulated time of each case [s] (default: the scenario's).
     settle : float, optional
-        Time [s] the car carries the case's load and rail offsets before the scenario
-        starts, so that the scenario acts on the settled car; the metrics are taken after
-        it. Default: 1 s when a case has a load or a rail offset, else 0.
+        Simulate the settling instead: time [s] the car carries the case's load (set down
+        at t = 0 on the car at rest) and rail offsets before the scenario starts; the
+        metrics are taken after it. Default: none, every case starts from its static
+        equilibrium under its load and rail offsets.
     config : str, optional
         Parameter TOML file the cases start from (relative to the spec file).
     base : dict
