@@ -1,15 +1,20 @@
-"""Benchmark of the simulation engine (issue 4).
+"""Benchmark of the simulation (issues 4 and 14).
 
 1. Compile time of the numba kernels on the first call (fresh cache folder) and the start
    time of a later process that loads them from the cache, each in its own subprocess.
-2. One simulated second of ``wall-impact`` with the continuous controller: the compiled
-   engine against a plain scipy ``solve_ivp`` (LSODA, rtol 1e-8, atol 1e-11) of the same
-   equations (:mod:`magguide.sim.reference`), measured in the same run; the ratio of the wall
-   times and the largest gap difference between the two.
-3. The 10 kHz digital controller: simulated time per wall time (× real time), one core.
+2. The public call ``magguide.simulate("wall-impact", duration=1.0)`` in a warm process,
+   digital (10 kHz) and continuous, end to end and split into ``prepare`` (design from the
+   cache, set-up) and the run (engine and results); against the plain small-angle numpy +
+   LSODA script of ``small_angle_lsoda.py`` (30 states, rtol 1e-8, atol 1e-11), timed in
+   the same run.
+3. The engine alone (``Engine.run``: the compiled kernel and its inputs) on 2 s of the wall
+   impact: × real time and ns per 100 µs step, wall and thread time, one core.
+4. The engine against the exact equations' ``solve_ivp`` (:mod:`magguide.sim.reference`,
+   LSODA rtol 1e-8, atol 1e-11) on 1 s of the continuous case: ratio and gap difference.
 
 Timings are the best of several repetitions; the machine's load average is printed, since
-other processes on the same cores slow every number here.
+other processes on the same cores slow every number here (the thread time of the engine
+counts only its own core's time, so it moves less with the load).
 
 Usage::
 
@@ -28,8 +33,12 @@ import time
 
 import numpy as np
 
+import magguide
 from magguide.sim.reference import simulate_reference
 from magguide.sim.simulation import prepare, run_setup
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from small_angle_lsoda import small_angle_wall_impact  # noqa: E402
 
 _PROBE = textwrap.dedent(
     """
@@ -87,6 +96,42 @@ def _best(fn, repeat: int) -> tuple[float, object]:
     return best, out
 
 
+def public_call(repeat: int) -> dict[str, float]:
+    """``magguide.simulate`` of 1 s of wall impact against the small-angle LSODA script."""
+    out: dict[str, float] = {}
+    for controller in ("digital", "continuous"):
+        magguide.simulate("wall-impact", controller=controller, duration=1.0)  # warm
+        total = prep = run = engine = np.inf
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            setup = prepare("wall-impact", controller=controller, duration=1.0)
+            t1 = time.perf_counter()
+            res = run_setup(setup)
+            t2 = time.perf_counter()
+            total, prep = min(total, t2 - t0), min(prep, t1 - t0)
+            run, engine = min(run, t2 - t1), min(engine, res.wall_time)
+        t_api, _ = _best(
+            lambda c=controller: magguide.simulate("wall-impact", controller=c, duration=1.0),
+            repeat,
+        )
+        out.update(
+            {
+                f"{controller}_call": t_api,
+                f"{controller}_split": total,
+                f"{controller}_prepare": prep,
+                f"{controller}_run": run,
+                f"{controller}_engine": engine,
+            }
+        )
+    lsoda = np.inf
+    for _ in range(max(3, repeat // 3)):
+        _, q, _, wall = small_angle_wall_impact(1.0)
+        lsoda = min(lsoda, wall)
+    out["lsoda"] = lsoda
+    out["lsoda_x_peak"] = float(q[:, 0].max())
+    return out
+
+
 def continuous_vs_solve_ivp(repeat: int) -> dict[str, float]:
     """Engine vs LSODA (rtol 1e-8, atol 1e-11) on 1 s of wall-impact, continuous control."""
     setup = prepare("wall-impact", controller="continuous", duration=1.0)
@@ -109,24 +154,29 @@ def continuous_vs_solve_ivp(repeat: int) -> dict[str, float]:
     }
 
 
-def digital_vs_real_time(repeat: int, duration: float = 2.0) -> dict[str, float]:
-    """Simulated time per wall time of wall-impact with the 10 kHz digital controller."""
-    setup = prepare("wall-impact", controller="digital", duration=duration)
-    run_setup(setup)
-    t_wall, _ = _best(lambda: run_setup(setup), repeat)
-    cpu = np.inf
+def engine_vs_real_time(
+    repeat: int, controller: str = "digital", duration: float = 2.0
+) -> dict[str, float]:
+    """Simulated time per wall (and thread) time of ``Engine.run`` on the wall impact."""
+    setup = prepare("wall-impact", controller=controller, duration=duration)
+    engine, grid = setup.engine, setup.grid
+    engine.run(grid)
+    wall = cpu = np.inf
     for _ in range(repeat):
-        c = time.process_time()
-        run_setup(setup)
-        cpu = min(cpu, time.process_time() - c)
+        t, c = time.perf_counter(), time.thread_time()
+        engine.run(grid, chunk_steps=int(round(0.5 / grid.step)))
+        wall = min(wall, time.perf_counter() - t)
+        cpu = min(cpu, time.thread_time() - c)
     return {
-        "simulated": setup.grid.duration,
-        "sample_rate": 1.0 / setup.grid.sample_time,
-        "steps": setup.grid.n_steps,
-        "wall": t_wall,
+        "simulated": grid.duration,
+        "sample_rate": 1.0 / grid.sample_time,
+        "steps": grid.n_steps,
+        "wall": wall,
         "cpu": cpu,
-        "real_time_factor": setup.grid.duration / t_wall,
-        "real_time_factor_cpu": setup.grid.duration / cpu,
+        "ns_per_step": 1e9 * wall / grid.n_steps,
+        "ns_per_step_cpu": 1e9 * cpu / grid.n_steps,
+        "real_time_factor": grid.duration / wall,
+        "real_time_factor_cpu": grid.duration / cpu,
     }
 
 
@@ -148,20 +198,34 @@ def main(argv: list[str] | None = None) -> int:
             f"first call continuous {c['cached_first_call_continuous']:.2f} s, "
             f"digital {c['cached_first_call_digital']:.2f} s"
         )
+    p = public_call(args.repeat)
+    print(
+        f"small-angle numpy + LSODA script (benchmarks/small_angle_lsoda.py), 1 s wall impact: "
+        f"{p['lsoda'] * 1e3:.1f} ms"
+    )
+    for c in ("digital", "continuous"):
+        call = p[f"{c}_call"]
+        print(
+            f"public call magguide.simulate('wall-impact', controller={c!r}, duration=1.0): "
+            f"{call * 1e3:.2f} ms -> {1.0 / call:.0f}x real time, {p['lsoda'] / call:.1f}x "
+            f"faster than the LSODA script; prepare {p[f'{c}_prepare'] * 1e3:.2f} ms, run "
+            f"{p[f'{c}_run'] * 1e3:.2f} ms (of it the engine {p[f'{c}_engine'] * 1e3:.2f} ms)"
+        )
+    for c in ("digital", "continuous"):
+        d = engine_vs_real_time(args.repeat, c)
+        print(
+            f"engine, {c} controller ({d['sample_rate'] / 1e3:g} kHz samples), {d['simulated']:g} s "
+            f"({d['steps']} steps): wall {d['wall'] * 1e3:.2f} ms -> {d['real_time_factor']:.0f}x "
+            f"real time, {d['ns_per_step']:.0f} ns/step (thread time: {d['real_time_factor_cpu']:.0f}x, "
+            f"{d['ns_per_step_cpu']:.0f} ns/step), one core"
+        )
     r = continuous_vs_solve_ivp(args.repeat)
     print(
         f"continuous controller, {r['simulated']:g} s simulated: engine {r['engine'] * 1e3:.1f} ms, "
-        f"solve_ivp LSODA (rtol 1e-8, atol 1e-11) {r['solve_ivp']:.2f} s "
+        f"solve_ivp LSODA of the same equations (rtol 1e-8, atol 1e-11) {r['solve_ivp']:.2f} s "
         f"({r['rhs_evaluations']} RHS calls) -> {r['ratio']:.0f}x faster; "
         f"max gap difference {r['max_gap_difference'] * 1e6:.3g} um "
         f"(gaps moved by up to {r['max_gap_deviation'] * 1e3:.2f} mm)"
-    )
-    d = digital_vs_real_time(args.repeat)
-    print(
-        f"digital controller {d['sample_rate'] / 1e3:g} kHz, {d['simulated']:g} s simulated "
-        f"({d['steps']} RK4 steps): wall {d['wall'] * 1e3:.1f} ms -> "
-        f"{d['real_time_factor']:.0f}x real time (CPU time: {d['real_time_factor_cpu']:.0f}x), "
-        "one core"
     )
     print(f"load average after: {load_average()}")
     return 0
