@@ -2,15 +2,19 @@
 
 The spec is ``examples/sweeps/wall-impact-mc.toml`` (payload 0–1000 kg anywhere inside the
 EN 81-20 eccentricity, magnet temperature truncated-normal 40 ± 20 °C in [−20, 120] °C,
-the fixed 10 kHz design, 1 s of wall impact after 1 s of settling under the payload). Each
-run starts from an empty folder and is timed from the call of :func:`run_sweep` to its
-return: pool start-up (spawned workers importing MagGuide and loading the compiled kernels
-from numba's cache), the fixed design, every case and the part files on disk. With one
-worker the cases run in this process (no pool).
+the fixed 10 kHz design, 1 s of wall impact on the car standing in its static equilibrium
+under the payload). Each run starts from an empty folder and is timed from the call of
+:func:`run_sweep` to its return: pool start-up (spawned workers importing MagGuide and
+loading the compiled kernels from numba's cache), the fixed design, every case and the part
+files on disk. With one worker the cases run in this process (no pool).
+
+Then, on the first ``--compare`` cases, the metrics of the equilibrium start against the
+former 1 s of simulated settling (``settle = 1``; how much those numbers were off) and
+against 20 s of it (the reference: the slowest mode of a loaded car has decayed by e^-78).
 
 Usage::
 
-    python benchmarks/bench_sweep.py [--cases N] [--workers 1,2] [--spec FILE]
+    python benchmarks/bench_sweep.py [--cases N] [--workers 1,2] [--spec FILE] [--compare N]
 
 The machine's load average is printed before and after: other processes on the same
 cores slow the parallel run more than the serial one, so measure on a quiet machine.
@@ -24,9 +28,13 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 
 from magguide.sweep import load_sweep, run_sweep
+from magguide.sweep.cases import Case, CaseFailure
+from magguide.sweep.evaluate import build_evaluator, windowed_metrics
+from magguide.sweep.sampling import case_values
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "examples" / "sweeps" / "wall-impact-mc.toml"
@@ -58,11 +66,54 @@ def run(spec_path: Path, cases: int, workers: int) -> dict[str, float]:
     }
 
 
+COMPARED = (
+    "x.peak", "beta.peak", "gamma.peak", "phi.peak", "x.settling_time", "phi.settling_time",
+    "min_gap", "max_current", "max_voltage", "coil_energy",
+)  # fmt: skip
+
+
+def settling_differences(spec_path: Path, cases: int) -> dict[str, dict[str, float]]:
+    """Largest and median relative difference of the metrics after 1 s and after 20 s of
+    simulated settling against the equilibrium start, over the first ``cases`` cases.
+
+    All three on the same definition (``windowed_metrics``: extremes from the 2 kHz output
+    samples of the scenario's window), so that only the start differs.
+    """
+    spec = load_sweep(spec_path).with_changes(cases=cases)
+    values = case_values(spec, list(range(cases)))
+    runs: dict[str, list[dict]] = {}
+    for name, settle in (("equilibrium", None), ("1 s", 1.0), ("20 s", 20.0)):
+        ev = build_evaluator(spec.with_changes(settle=settle))
+        start = ev.scenario.disturbance_start
+        rows = []
+        for i in range(cases):
+            case = Case(i, {k: float(values[k][i]) for k in spec.keys})
+            try:
+                res, s = ev.run(case)
+            except CaseFailure:
+                rows.append({})
+                continue
+            rows.append(windowed_metrics(res, s, start) if res.completed else {})
+        runs[name] = rows
+    ok = [i for i in range(cases) if all(runs[n][i] for n in runs)]
+    out: dict[str, dict[str, float]] = {}
+    for name in ("1 s", "20 s"):
+        for metric in COMPARED:
+            ref = np.array([runs["equilibrium"][i][metric] for i in ok], dtype=float)
+            got = np.array([runs[name][i][metric] for i in ok], dtype=float)
+            finite = np.isfinite(ref) & np.isfinite(got)
+            rel = np.abs(got[finite] - ref[finite]) / np.maximum(np.abs(ref[finite]), 1e-300)
+            out.setdefault(name, {})[metric] = (float(rel.max()), float(np.median(rel)))
+    out["_n"] = {"ok": len(ok), "cases": cases}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=10_000)
     parser.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     parser.add_argument("--spec", type=Path, default=SPEC)
+    parser.add_argument("--compare", type=int, default=200, help="cases compared (0: none)")
     args = parser.parse_args(argv)
     counts = [int(w) for w in args.workers.split(",")]
     print(f"sweep benchmark: {args.spec.name}, {args.cases} cases, cores {os.cpu_count()}")
@@ -89,8 +140,18 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"speed-up 1 -> {r['workers']} workers: {base['wall'] / r['wall']:.2f}x")
     for r in rows:
         if r["workers"] == 2:
-            verdict = "under" if r["wall"] < 180 else "NOT under"
-            print(f"{r['cases']} cases on 2 workers: {r['wall']:.1f} s ({verdict} 3 minutes)")
+            verdict = "under" if r["wall"] <= 30 else "NOT under"
+            print(f"{r['cases']} cases on 2 workers: {r['wall']:.1f} s ({verdict} 30 s)")
+    if args.compare:
+        d = settling_differences(args.spec, args.compare)
+        n = d.pop("_n")
+        print(
+            f"metrics against the equilibrium start, {n['ok']} of the first {n['cases']} cases "
+            "(relative difference, largest / median):"
+        )
+        for name, metrics in d.items():
+            cells = ", ".join(f"{m} {a:.2g}/{b:.2g}" for m, (a, b) in metrics.items())
+            print(f"  settle {name}: {cells}")
     return 0
 
 

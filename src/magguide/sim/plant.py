@@ -139,6 +139,14 @@ class PlantModel:
             ]
         )
 
+    def _share_geometry(self, topology: Topology) -> None:
+        """Take the packed arrays of an equal plant built before (the arrays depend on the
+        topology and the structural matrices only; a case of a temperature sweep would
+        rebuild them in Python: ~0.2 ms)."""
+        key = (topology, self.Ks.tobytes(), self.Cs.tobytes())
+        packed, index, rows = _GEOMETRY.get(key, lambda: (self.packed, self.index, self.gap_rows))
+        self.__dict__.update(packed=packed, index=index, gap_rows=rows)
+
     @property
     def n_pairs(self) -> int:
         """Number of opposed pairs."""
@@ -170,6 +178,7 @@ def plant_model(params: Params, topology: Topology) -> PlantModel:
 
 
 _PLANTS: Memo[PlantModel] = Memo(64)
+_GEOMETRY: Memo[tuple] = Memo(16)
 
 
 def _new_plant_model(params: Params, topology: Topology) -> PlantModel:
@@ -204,7 +213,7 @@ def _new_plant_model(params: Params, topology: Topology) -> PlantModel:
     consts[_C_KB] = params.gap.backup_stiffness
     consts[_C_CB] = params.gap.backup_damping
     consts[_C_NPTS] = points.shape[0]
-    return PlantModel(
+    plant = PlantModel(
         points=points,
         point_half=point_half,
         mag_point=np.array(mag_point, dtype=np.int64),
@@ -220,6 +229,8 @@ def _new_plant_model(params: Params, topology: Topology) -> PlantModel:
         magnet=mag,
         flux0=float(mag.flux(params.gap.nominal, 0.0)),
     )
+    plant._share_geometry(topology)
+    return plant
 
 
 @dataclass(frozen=True)
