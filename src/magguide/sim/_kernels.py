@@ -41,6 +41,7 @@ from .layout import (
     N_ACC,
     STATUS_GAP,
     STATUS_NONFINITE,
+    STATUS_OK,
 )
 
 # ---------------------------------------------------------------------------------------------
@@ -73,6 +74,12 @@ _JIT = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
 # they stood at 755 ns per step spent ~40 % of their time there.
 _STEP_JIT = {**_JIT, "_nrt": False}
 _INLINE = {"cache": True, "error_model": "numpy", "inline": "always"}
+# Small or rarely called helpers are ordinary functions, compiled once and inlined by LLVM
+# (or called): numba's own inlining copies a helper into every call site, which took most
+# of the compile time. Digital kernel 18.6 → 9.2 s to compile, the same speed (639 and
+# 636 ns per step); the stage helpers with array arguments stay numba-inlined (as ordinary
+# functions the kernel was 6 % slower).
+_LEAF = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
 
 
 _I6, _I12, _I20, _I30, _I42, _I56, _I72, _I90 = (
@@ -87,7 +94,7 @@ _I6, _I12, _I20, _I30, _I42, _I56, _I72, _I90 = (
 )
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _sincos(x):
     """(sin x, cos x), by their Taylor series (exact to rounding) for |x| < 0.05 rad."""
     if abs(x) < 0.05:
@@ -100,7 +107,7 @@ def _sincos(x):
     return math.sin(x), math.cos(x)
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _add_signed(pos, neg, x):
     """(pos, neg) with x added to the sum of its sign.
 
@@ -110,7 +117,7 @@ def _add_signed(pos, neg, x):
     return pos + max(x, 0.0), neg + min(x, 0.0)
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _amplifier(u, i, umax, imax, slope, r):
     """Coil voltage [V] delivered for a command u [V] at current i [A].
 
@@ -279,7 +286,7 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full
     Q[7] = p_rail
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _measure(wm, pairs, d0, y, o):
     """y[o:o+ny] = (s, ṡ, Θd) from the magnet quantities."""
     npair = pairs.shape[0]
@@ -290,13 +297,13 @@ def _measure(wm, pairs, d0, y, o):
         y[o + 2 * npair + k] = wm[_W_THETA, jp] - wm[_W_THETA, pairs[k, 1]]
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _magnet_command(Upair, mag, j):
     """Voltage command [V] of magnet j from the pair voltages Upair [V]."""
     return mag[j, 3] * Upair[int(mag[j, 2])]
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _magnet_commands(Upair, mag, wm):
     """wm[_W_UCMD] = every magnet's voltage command [V] (held between digital samples)."""
     for j in range(mag.shape[0]):
@@ -486,7 +493,7 @@ _EDGE = 1e-9
 edges), as :func:`magguide.sim.layout.stage_times` puts them."""
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _piece(lo, hi, t, pieces):
     """Index of the last piece in [lo, hi) starting at or before t (lo − 1 if none).
 
@@ -564,7 +571,7 @@ def _stage(
     )  # fmt: skip
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _join_loads(X, seg, k, seg_start, body, qd):
     """The mass segment of step k; when a load joins, q̇ ← jump·q̇ (M q̇ conserved)."""
     while seg + 1 < seg_start.shape[0] and k >= seg_start[seg + 1]:
@@ -579,7 +586,7 @@ def _join_loads(X, seg, k, seg_start, body, qd):
     return seg
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _gaps_open(wm):
     """Whether every gap is > 0 (False also for a NaN gap)."""
     gmin = wm[_W_DELTA, 0]
@@ -623,7 +630,7 @@ def _track_events(k, wm, umax, backup, flags, extremes, events, istate):
         flags[j] = state
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _event_bits(dl, uc, ue, umax, backup):
     """Bits of a magnet's state: 1 touchdown, 2 voltage command beyond the limit, 4 the
     delivered voltage differs from the clipped command (current limit)."""
@@ -633,7 +640,7 @@ def _event_bits(dl, uc, ue, umax, backup):
     )
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _write_row(out, r, X, wm, iacc, Upair):
     """Output row r (the layout of :class:`~magguide.sim.layout.OutputLayout`)."""
     nmag = wm.shape[1]
@@ -656,34 +663,32 @@ def _write_row(out, r, X, wm, iacc, Upair):
 
 
 @njit(**_INLINE)
-def _advance(
-    X, Xs, K, h, k, qext, d_in, dd_in, row, fpieces, fptr, funits, continuous, dims, Upair, ctl, geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v,
-):  # fmt: skip
-    """Kutta's third-order Runge–Kutta step from K[0] = f(X): X ← X(t + h).
-
-    Stages at the step's start, midpoint and end (the inputs' stage times):
-    ``K1 = f(X + h/2·K0)``, ``K2 = f(X + h·(2K1 − K0))``, ``X + h/6·(K0 + 4K1 + K2)``.
-    Against the classical RK4 (one more right-hand side, ~140 ns per 100 µs step; the
-    digital wall impact 904 → 755 ns per step) the gaps differ by < 4e-11 m on the wall
-    impact and the eccentric load, continuous and digital. Returns whether the new state is
-    finite.
-    """
+def _stage_state(X, Xs, K, kr, h):
+    """The state of Runge–Kutta stage kr: X itself, then ``X + h/2·K0``, ``X + h·(2K1 − K0)``."""
+    if kr == 0:
+        return X
     nx = X.shape[0]
-    for kr in range(1, 3):  # one copy of the stage code for both (a second cost 40 %)
-        if kr == 1:
-            for m in range(nx):
-                Xs[m] = X[m] + 0.5 * h * K[0, m]
-            t = (k + 0.5) * h
-        else:
-            for m in range(nx):
-                Xs[m] = X[m] + h * (2.0 * K[1, m] - K[0, m])
-            t = (k + 1.0) * h - _EDGE * h
-        _stage(
-            Xs, qext, d_in, dd_in, row, kr, t, fpieces, fptr, funits, continuous, dims,
-            Upair, ctl, geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, kr, continuous,
-        )  # fmt: skip
+    if kr == 1:
+        for m in range(nx):
+            Xs[m] = X[m] + 0.5 * h * K[0, m]
+    else:
+        for m in range(nx):
+            Xs[m] = X[m] + h * (2.0 * K[1, m] - K[0, m])
+    return Xs
+
+
+@njit(**_INLINE)
+def _combine(X, K, h):
+    """Kutta's third-order Runge–Kutta step from the stage derivatives: X ← X(t + h).
+
+    ``X + h/6·(K0 + 4K1 + K2)`` with stages at the step's start, midpoint and end (the
+    inputs' stage times; :func:`_stage_state`). Against the classical RK4 (one more
+    right-hand side, ~140 ns per 100 µs step; the digital wall impact 904 → 755 ns per step)
+    the gaps differ by < 4e-11 m on the wall impact and the eccentric load, continuous and
+    digital. Returns whether the new state is finite.
+    """
     total = 0.0
-    for m in range(nx):
+    for m in range(X.shape[0]):
         xn = X[m] + (h / 6.0) * (K[0, m] + 4.0 * K[1, m] + K[2, m])
         total += xn
         X[m] = xn
@@ -696,13 +701,17 @@ def _chunk(continuous, model, state, work, inputs, out):
 
     ``model``, ``state``, ``work``, ``inputs``: :class:`~magguide.sim.layout.KernelModel`,
     :class:`~magguide.sim.layout.KernelState`, :class:`~magguide.sim.layout.KernelWork`,
-    :class:`~magguide.sim.layout.ChunkInputs`;
-    ``inputs.grid`` (int64): k0, n_steps, final, n_sub, n_out, continuous, ixc, nxc, iacc,
-    sample0; the step h is ``model.consts[_C_STEP]``. ``continuous`` is a compile-time
-    constant (two kernels, :func:`run_chunk_continuous` and :func:`run_chunk_digital`, so that
-    the dead controller path costs nothing). Returns the number of steps taken;
-    ``state.istate`` carries the mass segment, the status, the events recorded in this chunk
-    and the dropped ones.
+    :class:`~magguide.sim.layout.ChunkInputs`; ``inputs.grid`` (int64): k0, n_steps, final,
+    n_sub, n_out, continuous, ixc, nxc, iacc, sample0; the step h is
+    ``model.consts[_C_STEP]``. ``continuous`` is a compile-time constant (two kernels,
+    :func:`run_chunk_continuous` and :func:`run_chunk_digital`, so that the dead controller
+    path costs nothing). Returns the number of steps taken; ``state.istate`` carries the
+    mass segment, the status, the events recorded in this chunk and the dropped ones.
+
+    The three stages of a step run through one copy of the stage code (a loop): numba
+    inlines a helper by copying its code, and the copies dominated the compile time (35 s
+    with a copy for the first stage and one for the others, 18.6 s with one; measured with
+    the same speed, 621 and 630 ns per step).
     """
     geo, mag, pairs, tix, c, snz, seg_start, body, ctl, sens, fpieces, fptr, funits = model
     X, xc, Upair, yf, istate, flags, extremes, events = state
@@ -717,10 +726,10 @@ def _chunk(continuous, model, state, work, inputs, out):
     nxc = grid[7]
     iacc = grid[8]
     sample0 = grid[9]
-    dims = (ixc, nxc, iacc)
     h = c[_C_STEP]
     umax = c[_C_UMAX]
     backup = c[_C_BACKUP]
+    has_rail = d_in.shape[0] > 0
     seg = istate[_I_SEG]
     n_total = n_steps + (1 if final else 0)
     taken = 0
@@ -733,32 +742,42 @@ def _chunk(continuous, model, state, work, inputs, out):
         row = it if it < n_steps else n_steps - 1
         seg = _join_loads(X, seg, k, seg_start, body, qd_tmp)
         istate[_I_SEG] = seg
-        st0 = 0 if it < n_steps else 2
-        # stage 1 (state at t_k: the right limit, or at the end the left one)
-        t0 = k * h + _EDGE * h if it < n_steps else k * h - _EDGE * h
-        fq = _external_force(qext, row, st0, t0, fpieces, fptr, funits)
-        _magnets(X, d_in, dd_in, row, st0, d_in.shape[0] > 0, geo, mag, c, tix, wm, Q, True)
-        if not _gaps_open(wm):
-            istate[_I_STATUS] = STATUS_GAP
+        last = it >= n_steps  # only the outputs at the end (the left limit of its inputs)
+        for kr in range(1 if last else 3):
+            S = _stage_state(X, Xs, K, kr, h)
+            stage = 2 if last else kr
+            if stage == 0:
+                t = k * h + _EDGE * h
+            elif stage == 1:
+                t = (k + 0.5) * h
+            elif last:
+                t = k * h - _EDGE * h
+            else:
+                t = (k + 1.0) * h - _EDGE * h
+            fq = _external_force(qext, row, stage, t, fpieces, fptr, funits)
+            first = kr == 0  # at t_k: every magnet quantity, the sample, events and outputs
+            full = first or continuous
+            _magnets(S, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full)
+            if first:
+                if not _gaps_open(wm):
+                    istate[_I_STATUS] = STATUS_GAP
+                    break
+                if (not continuous) and sub_count == 0:
+                    _measure(wm, pairs, c[_C_DELTA0], y, 0)
+                    srow = sample_idx - sample0 if has_noise else 0
+                    _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, vw)
+                    _magnet_commands(Upair, mag, wm)
+            _finish(
+                S, fq, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz, body, seg, wm,
+                Q, vw, K, kr,
+            )  # fmt: skip
+            if first:
+                _track_events(k, wm, umax, backup, flags, extremes, events, istate)
+                if out_count == 0:
+                    _write_row(out, out_idx, X, wm, iacc, Upair)
+        if last or istate[_I_STATUS] != STATUS_OK:
             break
-        if (not continuous) and sub_count == 0:
-            _measure(wm, pairs, c[_C_DELTA0], y, 0)
-            srow = sample_idx - sample0 if has_noise else 0
-            _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, vw)
-            _magnet_commands(Upair, mag, wm)
-        _finish(
-            X, fq, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz, body, seg, wm, Q,
-            vw, K, 0,
-        )  # fmt: skip
-        _track_events(k, wm, umax, backup, flags, extremes, events, istate)
-        if out_count == 0:
-            _write_row(out, out_idx, X, wm, iacc, Upair)
-        if it >= n_steps:
-            break
-        finite = _advance(
-            X, Xs, K, h, k, qext, d_in, dd_in, row, fpieces, fptr, funits, continuous, dims,
-            Upair, ctl, geo, mag, pairs, c, snz, body, seg, tix, wm, Q, vw,
-        )  # fmt: skip
+        finite = _combine(X, K, h)
         taken += 1
         if not finite:
             istate[_I_STATUS] = STATUS_NONFINITE
