@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+RUNTIME := $(VENV)/.runtime
 OUT    ?= out/demo
 
 .PHONY: demo test bench lint format docs clean
@@ -10,12 +11,16 @@ OUT    ?= out/demo
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet --upgrade pip
+# the package and what it needs to run (the demo); the development tools on top (the rest)
+$(RUNTIME): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e .
+	touch $(RUNTIME)
+
+$(STAMP): $(RUNTIME) pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
-demo: $(STAMP)
+demo: $(RUNTIME)
 	$(BIN)/magguide linearize
 	$(BIN)/magguide simulate wall-impact --out $(OUT)
 	$(BIN)/magguide plot magnet -o $(OUT)/magnet.png
