@@ -11,9 +11,13 @@ OUT    ?= out/demo
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-# the package and what it needs to run (the demo); the development tools on top (the rest)
+# The package and what it needs to run (the demo); the development tools on top (the rest).
+# numpy and numba first: the step kernels compile into numba's cache (magguide.sim.warm,
+# ~10 s) while pip installs the other dependencies (~30 s).
 $(RUNTIME): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m pip install --quiet "numpy>=1.26" "numba>=0.59"
+	{ PYTHONPATH=src $(BIN)/python -m magguide.sim.warm digital > $(VENV)/warm.log 2>&1 & } ; \
+	  $(BIN)/python -m pip install --quiet -e . ; s=$$? ; wait ; exit $$s
 	touch $(RUNTIME)
 
 $(STAMP): $(RUNTIME) pyproject.toml
