@@ -83,7 +83,10 @@ def test_amplifier_energy_balances_copper_field_and_mechanical_work(params, zero
     electrical = pw.amplifier_energy - pw.energy - (field[-1] - field[0])
     # the load did work on the car (zero-power: it moves the car against the load)
     assert abs(_acc(res, "external_work")[-1]) > (1.0 if zero_power else 1e-3)
-    assert electrical == pytest.approx(car, abs=1e-8 * pw.amplifier_energy)
+    # the discretisation's share: Kutta's RK3 at h = 100 µs leaves 2e-10 (paper) and 1.0e-8
+    # (zero-power) of the amplifier energy (the classical RK4: 1e-12 and 8e-11); a missing
+    # or wrong term is far larger
+    assert electrical == pytest.approx(car, abs=3e-8 * pw.amplifier_energy)
 
 
 def test_budget_is_flagged_as_events(eccentric):

@@ -117,3 +117,28 @@ def test_travel_scenario_is_dispatched_and_its_options_refused_elsewhere(capsys)
     assert KEYS <= set(data) and "comfort" in data
     code, _, err = run(capsys, "simulate", "wall-impact", "--sensing", "realistic")
     assert code == 2 and "travel" in err
+
+
+def test_output_rate_sets_the_rows_kept(capsys, tmp_path):
+    """--output-rate 500 over 0.2 s keeps 101 rows (t = 0 … 0.2 s every 2 ms), not 401."""
+    out = tmp_path / "slow"
+    code, _, _ = run(
+        capsys, "simulate", "wall-impact", "--duration", "0.2", "--output-rate", "500",
+        "--out", str(out),
+    )  # fmt: skip
+    assert code == 0
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    rows = [ln for ln in lines if ln and not ln.startswith("#")]
+    assert len(rows) - 1 == 101  # the header row, then the samples
+
+
+@pytest.mark.parametrize("rate", ["0", "-5", "2e6", "nan"])
+def test_bad_output_rate_is_one_line_exit_2(capsys, tmp_path, rate):
+    out = tmp_path / "never"
+    code, text, err = run(
+        capsys, "simulate", "wall-impact", "--duration", "0.1", "--output-rate", rate,
+        "--out", str(out),
+    )  # fmt: skip
+    assert code == 2
+    assert "output_rate" in err and len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err and not out.exists()

@@ -242,12 +242,28 @@ ZeroPowerOption = Annotated[
 ]
 
 
-def params_from_option(config: Path | None, zero_power: bool | None = None) -> Params:
-    """Defaults, overridden by the ``--config`` file when given, and ``--zero-power``."""
+OutputRateOption = Annotated[
+    float | None,
+    typer.Option(
+        "--output-rate",
+        help="Rate of the output samples [Hz] (simulation.output_rate, default 2000; allowed "
+        "(0, 1e6]): what a run keeps in memory grows with it; lower it for long runs.",
+    ),
+]
+
+
+def params_from_option(
+    config: Path | None, zero_power: bool | None = None, output_rate: float | None = None
+) -> Params:
+    """Defaults, overridden by the ``--config`` file when given, ``--zero-power`` and
+    ``--output-rate`` (validated like the file's values: one line naming the field)."""
     p = load_params(config)
+    over: dict[str, Any] = {}
     if zero_power is not None:
-        p = p.with_overrides({"controller": {"zero_power": bool(zero_power)}})
-    return p
+        over["controller"] = {"zero_power": bool(zero_power)}
+    if output_rate is not None:
+        over["simulation"] = {"output_rate": output_rate}
+    return p.with_overrides(over) if over else p
 
 
 def print_json(value: Any) -> None:

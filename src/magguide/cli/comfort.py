@@ -14,6 +14,7 @@ from ..errors import ConfigError
 from .app import (
     ConfigOption,
     JsonOption,
+    OutputRateOption,
     RunProgress,
     ZeroPowerOption,
     app,
@@ -156,6 +157,7 @@ def comfort_command(
     seed: SeedOption = None,
     observer: ObserverOption = None,
     zero_power: ZeroPowerOption = None,
+    output_rate: OutputRateOption = None,
     controller: ControllersOption = None,
     tradeoff: TradeoffOption = False,
     weights: WeightsOption = None,
@@ -204,7 +206,7 @@ def comfort_command(
     from ..ride.compare import compare_ride, travel_params
 
     params = travel_params(
-        params_from_option(config, zero_power), speed=speed, height=height, seed=seed
+        params_from_option(config, zero_power, output_rate), speed=speed, height=height, seed=seed
     )
 
     def note(label: str) -> None:

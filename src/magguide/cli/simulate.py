@@ -13,6 +13,7 @@ from ..validation import check_number
 from .app import (
     ConfigOption,
     JsonOption,
+    OutputRateOption,
     RunProgress,
     ZeroPowerOption,
     app,
@@ -59,6 +60,7 @@ def simulate_command(
     config: ConfigOption = None,
     controller: ControllerOption = "digital",
     zero_power: ZeroPowerOption = None,
+    output_rate: OutputRateOption = None,
     duration: DurationOption = None,
     out: OutOption = None,
     json: JsonOption = False,
@@ -106,7 +108,7 @@ def simulate_command(
     )
     if scenario == TRAVEL:
         simulate_travel_command(
-            params_from_option(config, zero_power),
+            params_from_option(config, zero_power, output_rate),
             controller=controller,
             duration=duration,
             speed=speed,
@@ -128,7 +130,7 @@ def simulate_command(
         check_number(duration, "--duration", gt=0, le=1e6, unit="s")
     if out is not None:
         check_output_folder(out, OUTPUT_FILES)
-    params = params_from_option(config, zero_power)
+    params = params_from_option(config, zero_power, output_rate)
     progress = RunProgress("simulating")
     try:
         res = run_simulation(

@@ -53,17 +53,18 @@ from __future__ import annotations
 
 import numbers
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import control as ct
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .._cache import Memo
 from ..errors import DesignError
 from ..model.carbody import Load
 from ..model.linear import augment_integrator, discrete_design_model, dof_plant
 from ..model.topology import COORDINATES, Topology, default_topology
-from ..params import Params, as_params
+from ..params import Params, as_params, frozen, section_key
 from ..validation import check_type
 from .law import StateFeedback
 from .poles import Balancing, balancing, z_to_s  # noqa: F401  (z_to_s re-exported)
@@ -466,7 +467,8 @@ class CoordinateDesign:
     closed_loop_poles_z : ndarray or None
         Achieved z-plane poles (digital only).
     margins : Margins
-        Loop broken at the plant input (see :mod:`magguide.control.analysis`).
+        Loop broken at the plant input (see :mod:`magguide.control.analysis`); computed on
+        first access (a frequency sweep: about 3 ms per coordinate, two thirds of a design).
 
     Examples
     --------
@@ -483,7 +485,16 @@ class CoordinateDesign:
     open_loop_poles: np.ndarray
     closed_loop_poles: np.ndarray
     closed_loop_poles_z: np.ndarray | None
-    margins: object = field(repr=False)
+    _margins: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def margins(self):
+        """Stability margins of the loop broken at the plant input (computed when asked)."""
+        if self._margins is None:
+            from .analysis import stability_margins_of
+
+            object.__setattr__(self, "_margins", stability_margins_of(self.model, self.gains))
+        return self._margins
 
     @property
     def digital(self) -> bool:
@@ -728,11 +739,20 @@ def design_controller(
         Unknown method, invalid or unreachable pole request, an unverified result, or
         zero-power control that this method, layout or set of poles cannot provide.
 
+    Notes
+    -----
+    Designs are cached on what they depend on (the parameter sections magnet, coil, gap,
+    car, geometry, torsion and controller, the method and its arguments, the topology and
+    the loads): designing the same controller again returns the same :class:`Design` (a
+    design takes ~9 ms; its margins, computed when asked, another ~18 ms).
+
     Examples
     --------
     >>> d = design_controller(sample_rate=10e3)
     >>> d.feedback.digital, d["phi"].model.dt
     (True, 0.0001)
+    >>> design_controller(sample_rate=10e3).coordinates is d.coordinates  # cached
+    True
     >>> z = design_controller(zero_power=True)
     >>> z.zero_power, z["x"].model.state_labels[0]
     (True, 'int_theta')
@@ -742,13 +762,52 @@ def design_controller(
     topo = topology if topology is not None else default_topology(p.geometry)
     if method is None:
         method = "poles" if poles is not None else p.controller.method
-    if method not in METHODS:
-        raise DesignError(f"method = {method!r}: must be one of {', '.join(METHODS)}")
-    if method == "comfort":
+    if method != "comfort" and (speed is not None or weight is not None):
+        raise DesignError("speed and weight: only the comfort design takes them")
+    if method == "comfort":  # its design reads the rails, sensors and travel too
         from .comfort import design_comfort
 
-        return design_comfort(p, speed=speed, weight=weight, sample_rate=sample_rate,
-                              topology=topo, loads=loads)  # fmt: skip
+        key = (section_key(p), method, sample_rate, speed, weight, topo, tuple(loads))
+        return _DESIGNS.get(
+            key,
+            lambda: design_comfort(
+                p, speed=speed, weight=weight, sample_rate=sample_rate, topology=topo, loads=loads
+            ),  # fmt: skip
+        )
+    key = _design_key(p, method, sample_rate, delay, poles, topo, loads, zero_power)
+    design = _DESIGNS.get(
+        key,
+        lambda: _new_design(
+            p, method, sample_rate, delay, poles, topo, loads, zero_power, speed, weight
+        ),  # fmt: skip
+    )
+    if design.params is not p:
+        # the same design, holding the caller's params (their other sections may differ)
+        design = replace(design, params=p)
+        _DESIGNS.put(key, design)
+    return design
+
+
+_DESIGNS: Memo = Memo(64)
+"""Designs kept by :func:`design_controller` (least recently used dropped first)."""
+
+DESIGN_SECTIONS = ("magnet", "coil", "gap", "car", "geometry", "torsion", "controller")
+"""The parameter sections a design depends on (its cache key; method ``comfort``: all)."""
+
+
+def _design_key(p: Params, method, sample_rate, delay, poles, topo, loads, zero_power) -> tuple:
+    sections = section_key(p, DESIGN_SECTIONS)
+    return (
+        sections, method, sample_rate, delay, frozen(poles), topo, tuple(loads), zero_power,
+    )  # fmt: skip
+
+
+def _new_design(
+    p, method, sample_rate, delay, poles, topo, loads, zero_power, speed, weight
+) -> Design:
+    """The design of :func:`design_controller` (uncached)."""
+    if method not in METHODS:
+        raise DesignError(f"method = {method!r}: must be one of {', '.join(METHODS)}")
     if speed is not None or weight is not None:
         raise DesignError("speed and weight: only the comfort design takes them")
     if sample_rate is not None and not (np.isfinite(sample_rate) and sample_rate > 0):
@@ -1006,9 +1065,6 @@ def _design_coordinate(p, topo, loads, coord, method, sample_rate, delay, explic
         cl = _order_like(cl, s_poles)
     if zp:
         _check_held_loop(model, K, what)
-    from .analysis import stability_margins_of
-
-    margins = stability_margins_of(model, K)
     return CoordinateDesign(
         coordinate=coord,
         plant=plant,
@@ -1017,7 +1073,6 @@ def _design_coordinate(p, topo, loads, coord, method, sample_rate, delay, explic
         open_loop_poles=open_loop,
         closed_loop_poles=cl,
         closed_loop_poles_z=cl_z,
-        margins=margins,
     )
 
 

@@ -40,6 +40,7 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 from scipy.optimize import root
@@ -87,7 +88,8 @@ def holding_equilibrium(
     Returns
     -------
     Equilibrium
-        With ``currents`` (per magnet [A]) and ``limited_pairs`` (states at their limit).
+        With ``currents`` (per magnet [A]), ``limited_pairs`` (states at their limit) and
+        ``controller_state`` (x_c).
 
     Raises
     ------
@@ -128,7 +130,8 @@ def holding_equilibrium(
     currents = sys.currents(thd)
     residual = np.concatenate([sys.forces(q, thd), sys.controller_residual(q, thd, xc, held)])
     pairs = tuple(sorted(m for m in held if m < topo.n_pairs))
-    return _equilibrium(p, model, q, residual, currents=currents, limited=pairs)
+    eq = _equilibrium(p, model, q, residual, currents=currents, limited=pairs)
+    return replace(eq, controller_state=xc)
 
 
 class _StaticLoop:

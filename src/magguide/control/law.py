@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._cache import Memo
 from ..conventions import COORDINATES
 from ..errors import DesignError
 
@@ -237,7 +238,23 @@ class LinearController:
         >>> ctrl = LinearController.from_feedback(fb, default_topology())
         >>> ctrl.Dc.shape, ctrl.digital
         ((6, 18), False)
+        >>> LinearController.from_feedback(fb, default_topology()) is ctrl  # kept
+        True
         """
+        key = (id(feedback), topology, bool(anti_windup))
+        kept = _CONTROLLERS.get(
+            key, lambda: (feedback, cls._build(feedback, topology, anti_windup))
+        )
+        if kept[0] is not feedback:  # the id of a feedback no longer alive
+            kept = (feedback, cls._build(feedback, topology, anti_windup))
+            _CONTROLLERS.put(key, kept)
+        return kept[1]
+
+    @classmethod
+    def _build(
+        cls, feedback: StateFeedback, topology: Topology, anti_windup: bool
+    ) -> LinearController:
+        """The controller of :meth:`from_feedback` (uncached)."""
         ctrl = cls._from_feedback(feedback, topology, anti_windup)
         if not feedback.zero_power:
             return ctrl
@@ -253,7 +270,9 @@ class LinearController:
         K = feedback.gains
         kz, kq, kv, kth = K[:, 0], K[:, 1], K[:, 2], K[:, 3]
         tt = tracking_times(K, feedback.zero_power)
-        aw = np.where(np.isfinite(tt) & (kz != 0), 1.0 / (kz * tt), 0.0) if anti_windup else 0 * kz
+        with np.errstate(divide="ignore", invalid="ignore"):  # no integrator: kz·tt = 0·inf
+            aw = np.where(np.isfinite(tt) & (kz != 0), 1.0 / (kz * tt), 0.0)
+        aw = aw if anti_windup else 0 * kz
         Dc_glob = -np.hstack([kq[:, None] * P, kv[:, None] * P, kth[:, None] * P])
         ny = 3 * npair
         if feedback.zero_power:  # ∫Θ̃: the Θd columns of y
@@ -307,6 +326,10 @@ class LinearController:
             state_labels=labels_z + tuple(f"u_prev_{c}" for c in feedback.labels),
             tracking_time=tt,
         )
+
+
+_CONTROLLERS: Memo[tuple[StateFeedback, LinearController]] = Memo(64)
+"""Controllers made by :meth:`LinearController.from_feedback`, with their (live) feedback."""
 
 
 def offset_states(

@@ -160,6 +160,9 @@ class Equilibrium:
         R [Ω], for the copper power.
     limited_pairs : tuple of int
         Pairs (0-based) whose offset the controller holds at its limit (limited equilibria).
+    controller_state : ndarray or None
+        The controller's steady state x_c (:func:`magguide.control.holding.holding_equilibrium`
+        only; None otherwise).
     """
 
     q: np.ndarray
@@ -172,6 +175,7 @@ class Equilibrium:
     coil_resistance: float = 0.32
     backup_gap: float = 0.5e-3
     limited_pairs: tuple[int, ...] = ()
+    controller_state: np.ndarray | None = None
 
     @property
     def min_gap(self) -> float:

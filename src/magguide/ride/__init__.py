@@ -13,6 +13,7 @@ _LAZY = {
     name: "compare"
     for name in (
         "CONTROLLERS",
+        "MagneticController",
         "SENSING",
         "SETTLE_TIME",
         "RideComparison",

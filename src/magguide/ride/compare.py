@@ -59,11 +59,10 @@ Examples
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -138,7 +137,7 @@ class TravelInputs:
     ``t = τ − settle``. Loads aboard add their weights' moments (constant).
 
     Every input here is continuous in time (the rails are C¹, the motor force smooth), so
-    when the engine asks for the RK4 stage times of its step grid (``step`` given), the
+    when the engine asks for the Runge–Kutta stage times of its step grid (``step`` given), the
     inputs are evaluated once per half step and shared between a step's end and the next
     one's start (their left and right limits agree); any other times are evaluated directly.
 
@@ -472,6 +471,25 @@ def travel_params(
     return p.with_overrides(over) if over else p
 
 
+class MagneticController(NamedTuple):
+    """The digital controller of a sensing mode, as :func:`magnetic_controller` makes it.
+
+    Attributes
+    ----------
+    controller : magguide.control.law.LinearController
+        What the engine applies (the full-state law, the observer-based compensator or the
+        comfort controller).
+    design : magguide.control.design.Design or magguide.control.comfort.ComfortDesign
+        The design it comes from (its sample time and feedback).
+    label : str
+        Name of the case in tables and figures.
+    """
+
+    controller: Any
+    design: Any
+    label: str
+
+
 def magnetic_controller(
     params: Params,
     topology: Topology,
@@ -480,8 +498,8 @@ def magnetic_controller(
     loads: Sequence[Load] = (),
     controller: str = "paper",
     design=None,
-):
-    """(LinearController, Design, label) of the digital controller for ``sensing``.
+) -> MagneticController:
+    """The digital controller for ``sensing``: (LinearController, Design, label).
 
     ``paper`` (the state-feedback design of ``controller.method``, ``paper`` when that is
     ``comfort``): ``ideal`` is the full-state law
@@ -514,7 +532,7 @@ def magnetic_controller(
             if design is not None
             else design_comfort(params, topology=topology, loads=loads)
         )
-        return d.linear_controller(), d, "magnetic, comfort"
+        return MagneticController(d.linear_controller(), d, "magnetic, comfort")
     if params.controller.method == "comfort":
         params = params.with_overrides({"controller": {"method": "paper"}})
     rate = params.controller.sample_rate
@@ -522,11 +540,11 @@ def magnetic_controller(
         d = design_controller(params, sample_rate=rate, topology=topology, loads=loads)
         ctrl = LinearController.from_feedback(d.feedback, topology)
         label = "magnetic, ideal full state" + (", 1 sample delay" if d.delay else "")
-        return ctrl, d, label
+        return MagneticController(ctrl, d, label)
     d = design_controller(params, sample_rate=rate, delay=True, topology=topology, loads=loads)
     obs = design_observers(d, params, kind=observer)
     comp = observer_compensator(d, obs, topology)
-    return comp.linear_controller(), d, f"magnetic, {obs.kind} observers"
+    return MagneticController(comp.linear_controller(), d, f"magnetic, {obs.kind} observers")
 
 
 def case_label(controller_label: str, sensing: str, noise: bool) -> str:
@@ -556,7 +574,7 @@ def simulate_travel(
     motors: bool = True,
     settle: float = SETTLE_TIME,
     progress: Callable[[float, float], None] | None = None,
-    controller: str | tuple = "paper",
+    controller: str | MagneticController = "paper",
     feedforward: bool | None = None,
 ) -> TravelRun:
     """Simulate the magnetically guided car over a run on the nonlinear engine.
@@ -584,10 +602,10 @@ def simulate_travel(
         Standstill simulated before the run [s] (≥ 0).
     progress : callable, optional
         ``progress(t, duration)`` after each chunk [s].
-    controller : {'paper', 'comfort'} or tuple
+    controller : {'paper', 'comfort'} or MagneticController
         The paper's controller (default) or the comfort controller, designed here; or
-        ``(LinearController, Design, label)`` of :func:`magnetic_controller` for this
-        ``sensing`` (to reuse one design for several runs).
+        what :func:`magnetic_controller` made for this ``sensing`` (to reuse one design
+        for several runs).
     feedforward : bool, optional
         Comfort controller: the motor ripple's feedforward on or off (default
         ``controller.comfort.feedforward``); it needs the motors (``motors=True``).
@@ -602,8 +620,9 @@ def simulate_travel(
         Invalid sensing, settle time or rails that do not cover the run.
     """
     from ..control.observer import sensor_model
-    from ..sim.engine import Engine, StepGrid, mass_segments, plant_model
-    from ..sim.simulation import results_of
+    from ..sim.layout import StepGrid
+    from ..sim.scenarios import Scenario
+    from ..sim.simulation import assemble, run_setup
 
     p = as_params(params)
     if not (math.isfinite(settle) and settle >= 0):
@@ -629,11 +648,11 @@ def simulate_travel(
         ff = p.controller.comfort.feedforward if feedforward is None else bool(feedforward)
         ff = ff and motors
         label += ", feedforward" if ff else ", no feedforward"
-    grid = StepGrid.build(T, p.simulation.step, p.simulation.output_rate, settle + prof.duration)
     # the run starts on an output row: round the standstill to whole output intervals
-    row_dt = grid.output_every * grid.step
+    sim = p.simulation
+    row_dt = StepGrid.row_interval(T, sim.step, sim.output_rate)
     settle = round(settle / row_dt) * row_dt
-    grid = StepGrid.build(T, p.simulation.step, p.simulation.output_rate, settle + prof.duration)
+    grid = StepGrid.build(T, sim.step, sim.output_rate, settle + prof.duration)
     static = np.zeros(6)
     for load in loads:
         static += load_weight_force(load)
@@ -648,19 +667,15 @@ def simulate_travel(
 
         model = ripple_feedforward(p, topo, design.gains, T) if ff else None
         sample_inputs = design.sample_inputs(inputs.motion, model)
-    engine = Engine(
-        plant_model(p, topo), ctrl, mass_segments(p, [(0, ld) for ld in loads]), inputs, sensors,
-        sample_inputs,
+    feedback = design if is_comfort else design.feedback
+    setup = assemble(
+        Scenario("travel", grid.duration), p, topo, feedback, ctrl, grid, inputs,
+        [(0, ld) for ld in loads], label, sensors, disturbance=(settle, None),
+        sample_inputs=sample_inputs,
     )  # fmt: skip
-    cb = None if progress is None else (lambda tt: progress(tt, grid.duration))
-    t0 = time.perf_counter()
-    chunk = CHUNK_TIME if progress is not None else 4 * CHUNK_TIME  # long chunks: less Python
-    raw = engine.run(grid, chunk_steps=max(1, int(round(chunk / grid.step))), progress=cb)
-    wall = time.perf_counter() - t0
-    res = results_of(
-        raw, engine, p, scenario="travel", controller=label, disturbance_start=settle,
-        sample_time=T,
-    )  # fmt: skip
+    # without progress, long chunks: less Python between kernel calls
+    res = run_setup(setup, progress, chunk_time=None if progress else 4 * CHUNK_TIME)
+    wall = res.wall_time
     first = int(round(settle / row_dt))
     if res.time.size - first < 8:
         raise SimulationError(
@@ -693,7 +708,7 @@ def simulate_travel(
         events=run_res.events,
         min_gap=float(np.min(res.step_min_gap)) if res.step_min_gap.size else None,
         wall_time=wall,
-        simulated_time=float(raw.time[-1]) if raw.time.size else 0.0,
+        simulated_time=float(res.time[-1]) if res.time.size else 0.0,
         results=run_res,
     )
 
@@ -1087,6 +1102,7 @@ __all__ = [
     "TravelRun",
     "case_label",
     "compare_ride",
+    "MagneticController",
     "magnetic_controller",
     "simulate_roller_travel",
     "simulate_travel",

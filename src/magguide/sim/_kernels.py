@@ -41,6 +41,7 @@ from .layout import (
     N_ACC,
     STATUS_GAP,
     STATUS_NONFINITE,
+    STATUS_OK,
 )
 
 # ---------------------------------------------------------------------------------------------
@@ -74,7 +75,19 @@ _B_MINV, _B_S, _B_I, _B_JUMP, _B_WIDTH = 0, 36, 42, 60, 96
 # exact cancellation, the moments of mirror-image points, sums by sign (_add_signed).
 _FASTMATH = {"reassoc", "nsz", "arcp", "contract"}
 _JIT = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
+# The step kernels run without numba's reference counting (they allocate nothing: the
+# Engine hands them their work arrays). With it, every inlined helper that branches on an
+# array paid atomic increments and decrements of its arrays' counts on each call:
+# measured 1843 → 813 ns per step when only one such helper was added, and the kernels as
+# they stood at 755 ns per step spent ~40 % of their time there.
+_STEP_JIT = {**_JIT, "_nrt": False}
 _INLINE = {"cache": True, "error_model": "numpy", "inline": "always"}
+# Small or rarely called helpers are ordinary functions, compiled once and inlined by LLVM
+# (or called): numba's own inlining copies a helper into every call site, which took most
+# of the compile time. Digital kernel 18.6 → 9.2 s to compile, the same speed (639 and
+# 636 ns per step); the stage helpers with array arguments stay numba-inlined (as ordinary
+# functions the kernel was 6 % slower).
+_LEAF = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
 
 
 _I6, _I12, _I20, _I30, _I42, _I56, _I72, _I90 = (
@@ -89,7 +102,7 @@ _I6, _I12, _I20, _I30, _I42, _I56, _I72, _I90 = (
 )
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _sincos(x):
     """(sin x, cos x), by their Taylor series (exact to rounding) for |x| < 0.05 rad."""
     if abs(x) < 0.05:
@@ -102,7 +115,7 @@ def _sincos(x):
     return math.sin(x), math.cos(x)
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _add_signed(pos, neg, x):
     """(pos, neg) with x added to the sum of its sign.
 
@@ -112,7 +125,7 @@ def _add_signed(pos, neg, x):
     return pos + max(x, 0.0), neg + min(x, 0.0)
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _amplifier(u, i, umax, imax, slope, r):
     """Coil voltage [V] delivered for a command u [V] at current i [A].
 
@@ -141,7 +154,7 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full
     rotation in registers), then over the point's axes and each axis' magnets (``tix``: the
     CSR index of axes per point and magnets per axis). ``full`` (a literal at each call, so
     the branch compiles away): store every row of ``wm``; otherwise only the currents,
-    which is all the later RK4 stages need.
+    which is all the later Runge–Kutta stages need.
     """
     sa, ca = _sincos(X[2])
     sb, cb = _sincos(X[3])
@@ -281,7 +294,7 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full
     Q[7] = p_rail
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _measure(wm, pairs, d0, y, o):
     """y[o:o+ny] = (s, ṡ, Θd) from the magnet quantities."""
     npair = pairs.shape[0]
@@ -292,9 +305,8 @@ def _measure(wm, pairs, d0, y, o):
         y[o + 2 * npair + k] = wm[_W_THETA, jp] - wm[_W_THETA, pairs[k, 1]]
 
 
-@njit(**_INLINE)
-def _measure_extended(X, wm, Q, qext, row, stage, pairs, c, snz, body, seg, acc, sin, srow, y,
-                      qa):  # fmt: skip
+@njit(**_LEAF)
+def _measure_extended(X, wm, Q, fq, pairs, c, snz, body, seg, acc, sin, srow, y, qa):
     """y[3·np:] = (s_neg, accelerometers, ρ·s_mid, inputs) at state X (see the layout above).
 
     ``s_neg = δ_neg − δ0`` (the negative magnet's gap; ``s_mid = (s + s_neg)/2`` is the
@@ -303,7 +315,9 @@ def _measure_extended(X, wm, Q, qext, row, stage, pairs, c, snz, body, seg, acc,
     ``q̈ = M⁻¹ (Q_magnets + Q_ext − K_s q − C_s q̇)`` at the state (q̈ does not depend on
     the voltage about to be applied) through the small-angle Jacobian, and gravity through
     the tilt. The velocity-quadratic terms (gyroscopic, centripetal; < 1e-6 m/s² here) are
-    left out. ``qa`` is a work array of 6.
+    left out. ``fq``: Q_ext at the sample (:func:`_external_force`); ``qa`` a work array of
+    6. Called at the samples only, as an ordinary function (not inlined: it would add its
+    code to the step loop of every digital run).
     """
     npair = pairs.shape[0]
     d0 = c[_C_DELTA0]
@@ -311,7 +325,7 @@ def _measure_extended(X, wm, Q, qext, row, stage, pairs, c, snz, body, seg, acc,
     for k in range(npair):
         y[o_neg + k] = wm[_W_DELTA, pairs[k, 1]] - d0
     for m in range(6):
-        qa[m] = Q[m] + qext[row, stage, m]
+        qa[m] = Q[m] + fq[m]
     for e in range(snz.shape[0]):
         m = int(snz[e, 0])
         l = int(snz[e, 1])
@@ -351,13 +365,13 @@ def _measure_extended(X, wm, Q, qext, row, stage, pairs, c, snz, body, seg, acc,
         y[o_in + m] = sin[srow, 1 + m]
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _magnet_command(Upair, mag, j):
     """Voltage command [V] of magnet j from the pair voltages Upair [V]."""
     return mag[j, 3] * Upair[int(mag[j, 2])]
 
 
-@njit(**_INLINE)
+@njit(**_LEAF)
 def _magnet_commands(Upair, mag, wm):
     """wm[_W_UCMD] = every magnet's voltage command [V] (held between digital samples)."""
     for j in range(mag.shape[0]):
@@ -375,10 +389,12 @@ def _row_dot(A, r, v):
 
 @njit(**_INLINE)
 def _finish(
-    X, qext, row, stage, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz, body,
-    seg, wm, Q, v, K, kr,
+    X, fq, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz, body, seg, wm, Q, v, K,
+    kr,
 ):  # fmt: skip
     """Controller (continuous), amplifiers, coils, mechanics and power accumulators.
+
+    ``fq``: the external generalised force at this stage (:func:`_external_force`).
 
     ``v`` is the controller's work vector (x_c, y, U_sat − U); the controller matrix ``ctl``
     is dense with rows (x_c update, pair voltages). ``Q`` comes from :func:`_magnets`
@@ -386,7 +402,7 @@ def _finish(
     """
     nmag = mag.shape[0]
     npair = pairs.shape[0]
-    ny = 3 * npair
+    ny = 3 * npair  # continuous controllers measure the basic vector only
     if continuous:
         for m in range(nxc):
             v[m] = X[ixc + m]
@@ -469,7 +485,7 @@ def _finish(
     p_ext = 0.0
     p_damp = 0.0
     for m in range(6):
-        qm = qext[row, stage, m]
+        qm = fq[m]
         p_ext += qm * X[6 + m]
         Q[m] += qm
     for e in range(snz.shape[0]):
@@ -550,36 +566,235 @@ def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, v
             xc[m] = min(max(xc[m], -ctl[m, lc]), ctl[m, lc])
 
 
+_EDGE = 1e-9
+"""Stage times sit this fraction of a step inside the step (right and left limits at its
+edges), as :func:`magguide.sim.layout.stage_times` puts them."""
+
+
+@njit(**_LEAF)
+def _piece(lo, hi, t, pieces):
+    """Index of the last piece in [lo, hi) starting at or before t (lo − 1 if none).
+
+    Searched afresh at every call, linearly for a few pieces, by bisection for a long
+    table: a pointer kept between calls would need a store in the step loop, after which
+    the compiler reloads around it (~25 ns per step).
+    """
+    if hi - lo <= 8:
+        i = lo - 1
+        while i + 1 < hi and t >= pieces[i + 1, 0]:
+            i += 1
+        return i
+    a = lo - 1  # pieces[a] starts at or before t (a = lo − 1: before all)
+    b = hi  # pieces[b] starts after t (b = hi: after all)
+    while b - a > 1:
+        m = (a + b) // 2
+        if t >= pieces[m, 0]:
+            a = m
+        else:
+            b = m
+    return a
+
+
+@njit(**_INLINE)
+def _external_force(qext, row, stage, t, pieces, ptr, units):
+    """Q_ext at time t (a 6-tuple): ``qext[row, stage]`` (unless ``qext`` is empty: inputs
+    given on the stage times, e.g. a travel's motor forces) plus the piecewise-linear force
+    columns, column c being ``pieces[ptr[c]:ptr[c + 1]]`` (rows: start, value, slope; zero
+    before the first) times ``units[c]``. Returned as scalars, not stored in a work array
+    (a store here cost the step loop ~25 ns).
+    """
+    q0 = q1 = q2 = q3 = q4 = q5 = 0.0
+    if qext.shape[0] > 0:
+        q0 = qext[row, stage, 0]
+        q1 = qext[row, stage, 1]
+        q2 = qext[row, stage, 2]
+        q3 = qext[row, stage, 3]
+        q4 = qext[row, stage, 4]
+        q5 = qext[row, stage, 5]
+    for col in range(ptr.shape[0] - 1):
+        lo = ptr[col]
+        i = _piece(lo, ptr[col + 1], t, pieces)
+        if i >= lo:
+            val = pieces[i, 1] + pieces[i, 2] * (t - pieces[i, 0])
+            q0 += val * units[col, 0]
+            q1 += val * units[col, 1]
+            q2 += val * units[col, 2]
+            q3 += val * units[col, 3]
+            q4 += val * units[col, 4]
+            q5 += val * units[col, 5]
+    return (q0, q1, q2, q3, q4, q5)
+
+
+# The stage helpers take the arrays one by one: reading them from the KernelModel or
+# ChunkInputs tuples inside the step loop made numba count references to them there
+# (measured: 1843 instead of 813 ns per step); _chunk unpacks the tuples once.
+
+
 @njit(**_INLINE)
 def _stage(
-    X, qext, d_in, dd_in, row, stage, has_rail, continuous, ixc, nxc, iacc, Upair, ctl,
-    geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, kr, full,
+    X, qext, d_in, dd_in, row, stage, t, fpieces, fptr, funits, continuous, dims,
+    Upair, ctl, geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, kr, full,
 ):  # fmt: skip
-    """Full right-hand side K[kr] = f(X) (continuous controller inside, digital held).
+    """Full right-hand side K[kr] = f(X) at time t (continuous controller inside, digital
+    held), with the inputs of stage ``stage`` of row ``row``; ``dims`` = (ixc, nxc, iacc).
 
     ``full``: fill every row of ``wm`` (the continuous controller measures from them).
     """
-    _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full)
+    ixc, nxc, iacc = dims
+    fq = _external_force(qext, row, stage, t, fpieces, fptr, funits)
+    _magnets(X, d_in, dd_in, row, stage, d_in.shape[0] > 0, geo, mag, c, tix, wm, Q, full)
     _finish(
-        X, qext, row, stage, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz,
-        body, seg, wm, Q, v, K, kr,
+        X, fq, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz, body, seg, wm, Q, v, K,
+        kr,
     )  # fmt: skip
 
 
+@njit(**_LEAF)
+def _join_loads(X, seg, k, seg_start, body, qd):
+    """The mass segment of step k; when a load joins, q̇ ← jump·q̇ (M q̇ conserved)."""
+    while seg + 1 < seg_start.shape[0] and k >= seg_start[seg + 1]:
+        seg += 1
+        for m in range(6):
+            s = 0.0
+            for l in range(6):
+                s += body[seg, _B_JUMP + 6 * m + l] * X[6 + l]
+            qd[m] = s
+        for m in range(6):
+            X[6 + m] = qd[m]
+    return seg
+
+
+@njit(**_LEAF)
+def _gaps_open(wm):
+    """Whether every gap is > 0 (False also for a NaN gap)."""
+    gmin = wm[_W_DELTA, 0]
+    for j in range(wm.shape[1]):
+        if wm[_W_DELTA, j] < gmin:
+            gmin = wm[_W_DELTA, j]
+    return gmin > 0.0
+
+
 @njit(**_INLINE)
-def _chunk(
-    continuous, X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail,
-    noise, has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events, tix,
-    acc, sin,
-):  # fmt: skip
+def _track_events(k, wm, umax, backup, flags, extremes, events, istate):
+    """Touchdown and saturation transitions of step k, and the per-step extremes.
+
+    The common case, no transition, is one pass without branches (the compiler vectorises
+    it: 50 → ~15 ns per step); transitions are then recorded in a second pass.
+    """
+    changed = 0
+    for j in range(wm.shape[1]):
+        dl = wm[_W_DELTA, j]
+        ue = wm[_W_UEFF, j]
+        extremes[0, j] = min(extremes[0, j], dl)
+        extremes[1, j] = max(extremes[1, j], abs(wm[_W_CUR, j]))
+        extremes[2, j] = max(extremes[2, j], abs(ue))
+        changed |= _event_bits(dl, wm[_W_UCMD, j], ue, umax, backup) ^ flags[j]
+    if changed == 0:
+        return
+    for j in range(wm.shape[1]):
+        state = _event_bits(wm[_W_DELTA, j], wm[_W_UCMD, j], wm[_W_UEFF, j], umax, backup)
+        for kind in range(3):
+            on = (state >> kind) & 1
+            if on != (flags[j] >> kind) & 1:
+                ne = istate[_I_NEV]
+                if ne < events.shape[0]:
+                    events[ne, 0] = k
+                    events[ne, 1] = j
+                    events[ne, 2] = kind
+                    events[ne, 3] = on
+                    istate[_I_NEV] = ne + 1
+                else:
+                    istate[_I_DROPPED] += 1
+        flags[j] = state
+
+
+@njit(**_LEAF)
+def _event_bits(dl, uc, ue, umax, backup):
+    """Bits of a magnet's state: 1 touchdown, 2 voltage command beyond the limit, 4 the
+    delivered voltage differs from the clipped command (current limit)."""
+    uclip = min(max(uc, -umax), umax)
+    return (
+        int(dl < backup) | (int(abs(uc) > umax) << 1) | (int(abs(uclip - ue) > 1e-9 * umax) << 2)
+    )
+
+
+@njit(**_LEAF)
+def _write_row(out, r, X, wm, iacc, Upair):
+    """Output row r (the layout of :class:`~magguide.sim.layout.OutputLayout`)."""
+    nmag = wm.shape[1]
+    for m in range(12):
+        out[r, m] = X[m]
+    o = 12
+    for j in range(nmag):
+        out[r, o + j] = X[12 + j]
+        out[r, o + nmag + j] = wm[_W_DELTA, j]
+        out[r, o + 2 * nmag + j] = wm[_W_CUR, j]
+        out[r, o + 3 * nmag + j] = wm[_W_UEFF, j]
+        out[r, o + 4 * nmag + j] = wm[_W_FORCE, j]
+        out[r, o + 5 * nmag + j] = wm[_W_FC, j]
+    o += 6 * nmag
+    for m in range(N_ACC):
+        out[r, o + m] = X[iacc + m]
+    o += N_ACC
+    for m in range(Upair.shape[0]):
+        out[r, o + m] = Upair[m]
+
+
+@njit(**_INLINE)
+def _stage_state(X, Xs, K, kr, h):
+    """The state of Runge–Kutta stage kr: X itself, then ``X + h/2·K0``, ``X + h·(2K1 − K0)``."""
+    if kr == 0:
+        return X
+    nx = X.shape[0]
+    if kr == 1:
+        for m in range(nx):
+            Xs[m] = X[m] + 0.5 * h * K[0, m]
+    else:
+        for m in range(nx):
+            Xs[m] = X[m] + h * (2.0 * K[1, m] - K[0, m])
+    return Xs
+
+
+@njit(**_INLINE)
+def _combine(X, K, h):
+    """Kutta's third-order Runge–Kutta step from the stage derivatives: X ← X(t + h).
+
+    ``X + h/6·(K0 + 4K1 + K2)`` with stages at the step's start, midpoint and end (the
+    inputs' stage times; :func:`_stage_state`). Against the classical RK4 (one more
+    right-hand side, ~140 ns per 100 µs step; the digital wall impact 904 → 755 ns per step)
+    the gaps differ by < 4e-11 m on the wall impact and the eccentric load, continuous and
+    digital. Returns whether the new state is finite.
+    """
+    total = 0.0
+    for m in range(X.shape[0]):
+        xn = X[m] + (h / 6.0) * (K[0, m] + 4.0 * K[1, m] + K[2, m])
+        total += xn
+        X[m] = xn
+    return math.isfinite(total)  # a NaN or inf anywhere makes the sum non-finite
+
+
+@njit(**_INLINE)
+def _chunk(continuous, model, state, work, inputs, out):
     """Advance the steps of one chunk (and, if final, evaluate the outputs at its end).
 
-    ``grid`` (int64): k0, n_steps, final, n_sub, n_out, continuous, ixc, nxc, iacc, sample0;
-    the step h is ``c[_C_STEP]``; ``continuous`` is a compile-time constant (two kernels,
+    ``model``, ``state``, ``work``, ``inputs``: :class:`~magguide.sim.layout.KernelModel`,
+    :class:`~magguide.sim.layout.KernelState`, :class:`~magguide.sim.layout.KernelWork`,
+    :class:`~magguide.sim.layout.ChunkInputs`; ``inputs.grid`` (int64): k0, n_steps, final,
+    n_sub, n_out, continuous, ixc, nxc, iacc, sample0; the step h is
+    ``model.consts[_C_STEP]``. ``continuous`` is a compile-time constant (two kernels,
     :func:`run_chunk_continuous` and :func:`run_chunk_digital`, so that the dead controller
-    path costs nothing). Returns the number of steps taken; ``istate`` carries the
+    path costs nothing). Returns the number of steps taken; ``state.istate`` carries the
     mass segment, the status, the events recorded in this chunk and the dropped ones.
+
+    The three stages of a step run through one copy of the stage code (a loop): numba
+    inlines a helper by copying its code, and the copies dominated the compile time (35 s
+    with a copy for the first stage and one for the others, 18.6 s with one; measured with
+    the same speed, 621 and 630 ns per step).
     """
+    geo, mag, pairs, tix, c, snz, seg_start, body, ctl, sens, fpieces, fptr, funits, acc = model
+    X, xc, Upair, yf, istate, flags, extremes, events = state
+    wm, Q, y, vw, K, Xs, qd_tmp = work
+    grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
     k0 = grid[0]
     n_steps = grid[1]
     final = grid[2] != 0
@@ -590,24 +805,14 @@ def _chunk(
     iacc = grid[8]
     sample0 = grid[9]
     h = c[_C_STEP]
-    nx = X.shape[0]
-    nmag = mag.shape[0]
-    npair = pairs.shape[0]
-    ny = sens.shape[1]  # 3·np, or more for controllers with extended measurements
-    extended = ny > 3 * npair
-    # work arrays (allocated once per chunk)
-    qa = np.zeros(6)
-    wm = np.zeros((8, nmag))
-    Q = np.zeros(8)
-    y = np.zeros(ny)
-    vw = np.zeros(max(nxc, xc.shape[0]) + ny + npair)
-    K = np.zeros((4, nx))  # RK4 stage derivatives
-    Xs = np.zeros(nx)
-    qd_tmp = np.zeros(6)
     umax = c[_C_UMAX]
     backup = c[_C_BACKUP]
+    has_rail = d_in.shape[0] > 0
+    npair = pairs.shape[0]
+    extended = sens.shape[1] > 3 * npair  # controllers with extended measurements
+    lc = nxc + 3 * npair + npair  # the state limits' column of ctl (continuous)
+    limited = continuous and lc < ctl.shape[1]
     seg = istate[_I_SEG]
-    nseg = seg_start.shape[0]
     n_total = n_steps + (1 if final else 0)
     taken = 0
     sub_count = k0 % n_sub
@@ -617,115 +822,52 @@ def _chunk(
     for it in range(n_total):
         k = k0 + it
         row = it if it < n_steps else n_steps - 1
-        # loads joining at this step boundary: M q̇ conserved
-        while seg + 1 < nseg and k >= seg_start[seg + 1]:
-            seg += 1
-            for m in range(6):
-                s = 0.0
-                for l in range(6):
-                    s += body_all[seg, _B_JUMP + 6 * m + l] * X[6 + l]
-                qd_tmp[m] = s
-            for m in range(6):
-                X[6 + m] = qd_tmp[m]
+        seg = _join_loads(X, seg, k, seg_start, body, qd_tmp)
         istate[_I_SEG] = seg
-        st0 = 0 if it < n_steps else 2
-        # stage 1 (state at t_k)
-        _magnets(X, d_in, dd_in, row, st0, has_rail, geo, mag, c, tix, wm, Q, True)
-        gmin = wm[_W_DELTA, 0]
-        for j in range(nmag):
-            if wm[_W_DELTA, j] < gmin:
-                gmin = wm[_W_DELTA, j]
-        if not gmin > 0.0:
-            istate[_I_STATUS] = STATUS_GAP
-            break
-        if (not continuous) and sub_count == 0:
-            _measure(wm, pairs, c[_C_DELTA0], y, 0)
-            if extended:
-                _measure_extended(
-                    X, wm, Q, qext, row, st0, pairs, c, snz, body_all, seg, acc, sin,
-                    sample_idx - sample0, y, qa,
-                )  # fmt: skip
-            srow = sample_idx - sample0 if has_noise else 0
-            _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, vw)
-            _magnet_commands(Upair, mag, wm)
-        _finish(
-            X, qext, row, st0, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz,
-            body_all, seg, wm, Q, vw, K, 0,
-        )  # fmt: skip
-        # events and extremes at t_k
-        for j in range(nmag):
-            dl = wm[_W_DELTA, j]
-            uc = wm[_W_UCMD, j]
-            ue = wm[_W_UEFF, j]
-            ij = abs(wm[_W_CUR, j])
-            uclip = min(max(uc, -umax), umax)
-            state = 0
-            if dl < backup:
-                state |= 1
-            if abs(uc) > umax:
-                state |= 2
-            if abs(uclip - ue) > 1e-9 * umax:
-                state |= 4
-            if state != flags[j]:
-                for kind in range(3):
-                    on = (state >> kind) & 1
-                    if on != (flags[j] >> kind) & 1:
-                        ne = istate[_I_NEV]
-                        if ne < events.shape[0]:
-                            events[ne, 0] = k
-                            events[ne, 1] = j
-                            events[ne, 2] = kind
-                            events[ne, 3] = on
-                            istate[_I_NEV] = ne + 1
-                        else:
-                            istate[_I_DROPPED] += 1
-                flags[j] = state
-            if dl < extremes[0, j]:
-                extremes[0, j] = dl
-            if ij > extremes[1, j]:
-                extremes[1, j] = ij
-            if abs(ue) > extremes[2, j]:
-                extremes[2, j] = abs(ue)
-        if out_count == 0:
-            r = out_idx
-            for m in range(12):
-                out[r, m] = X[m]
-            o = 12
-            for j in range(nmag):
-                out[r, o + j] = X[12 + j]
-                out[r, o + nmag + j] = wm[_W_DELTA, j]
-                out[r, o + 2 * nmag + j] = wm[_W_CUR, j]
-                out[r, o + 3 * nmag + j] = wm[_W_UEFF, j]
-                out[r, o + 4 * nmag + j] = wm[_W_FORCE, j]
-                out[r, o + 5 * nmag + j] = wm[_W_FC, j]
-            o += 6 * nmag
-            for m in range(N_ACC):
-                out[r, o + m] = X[iacc + m]
-            o += N_ACC
-            for m in range(npair):
-                out[r, o + m] = Upair[m]
-        if it >= n_steps:
-            break
-        # stages 2..4: midpoint, midpoint, end
-        for kr in range(1, 4):
-            coef = h if kr == 3 else 0.5 * h
-            for m in range(nx):
-                Xs[m] = X[m] + coef * K[kr - 1, m]
-            _stage(
-                Xs, qext, d_in, dd_in, row, 2 if kr == 3 else 1, has_rail, continuous, ixc,
-                nxc, iacc, Upair, ctl, geo, mag, pairs, c, snz, body_all, seg, tix, wm, Q, vw,
-                K, kr, continuous,
+        last = it >= n_steps  # only the outputs at the end (the left limit of its inputs)
+        for kr in range(1 if last else 3):
+            S = _stage_state(X, Xs, K, kr, h)
+            stage = 2 if last else kr
+            if stage == 0:
+                t = k * h + _EDGE * h
+            elif stage == 1:
+                t = (k + 0.5) * h
+            elif last:
+                t = k * h - _EDGE * h
+            else:
+                t = (k + 1.0) * h - _EDGE * h
+            fq = _external_force(qext, row, stage, t, fpieces, fptr, funits)
+            first = kr == 0  # at t_k: every magnet quantity, the sample, events and outputs
+            full = first or continuous
+            _magnets(S, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full)
+            if first:
+                if not _gaps_open(wm):
+                    istate[_I_STATUS] = STATUS_GAP
+                    break
+                if (not continuous) and sub_count == 0:
+                    _measure(wm, pairs, c[_C_DELTA0], y, 0)
+                    if extended:
+                        _measure_extended(
+                            S, wm, Q, fq, pairs, c, snz, body, seg, acc, sin,
+                            sample_idx - sample0, y, qd_tmp,
+                        )  # fmt: skip
+                    srow = sample_idx - sample0 if has_noise else 0
+                    _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, vw)
+                    _magnet_commands(Upair, mag, wm)
+            _finish(
+                S, fq, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz, body, seg, wm,
+                Q, vw, K, kr,
             )  # fmt: skip
-        total = 0.0
-        for m in range(nx):
-            xn = X[m] + (h / 6.0) * (K[0, m] + 2.0 * K[1, m] + 2.0 * K[2, m] + K[3, m])
-            total += xn
-            X[m] = xn
-        if continuous and nxc + ny + npair < ctl.shape[1]:  # state limits: back onto them
-            lc = nxc + ny + npair
+            if first:
+                _track_events(k, wm, umax, backup, flags, extremes, events, istate)
+                if out_count == 0:
+                    _write_row(out, out_idx, X, wm, iacc, Upair)
+        if last or istate[_I_STATUS] != STATUS_OK:
+            break
+        finite = _combine(X, K, h)
+        if limited:  # state limits: back onto them
             for m in range(nxc):
                 X[ixc + m] = min(max(X[ixc + m], -ctl[m, lc]), ctl[m, lc])
-        finite = math.isfinite(total)  # a NaN or inf anywhere makes the sum non-finite
         taken += 1
         if not finite:
             istate[_I_STATUS] = STATUS_NONFINITE
@@ -741,40 +883,24 @@ def _chunk(
     return taken
 
 
-@njit(**_JIT)
-def run_chunk_continuous(
-    X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail, noise,
-    has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events, tix, acc,
-    sin,
-):  # fmt: skip
+@njit(**_STEP_JIT)
+def run_chunk_continuous(model, state, work, inputs, out):
     """:func:`_chunk` with the continuous controller integrated with the plant."""
-    return _chunk(
-        True, X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail,
-        noise, has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events,
-        tix, acc, sin,
-    )  # fmt: skip
+    return _chunk(True, model, state, work, inputs, out)
 
 
-@njit(**_JIT)
-def run_chunk_digital(
-    X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail, noise,
-    has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events, tix, acc,
-    sin,
-):  # fmt: skip
+@njit(**_STEP_JIT)
+def run_chunk_digital(model, state, work, inputs, out):
     """:func:`_chunk` with the sampled controller (updated at the samples, output held)."""
-    return _chunk(
-        False, X, xc, Upair, yf, istate, flags, extremes, grid, qext, d_in, dd_in, has_rail,
-        noise, has_noise, sens, geo, mag, pairs, c, snz, seg_start, body_all, ctl, out, events,
-        tix, acc, sin,
-    )  # fmt: skip
+    return _chunk(False, model, state, work, inputs, out)
 
 
 @njit(**_JIT)
-def rhs_once(
-    continuous, X, qext, d_in, dd_in, has_rail, Upair, ctl, geo, mag, pairs, c, snz, body, seg,
-    tix,
-):  # fmt: skip
-    """One evaluation of the right-hand side (stage inputs row 0, stage 0); for tests."""
+def rhs_once(continuous, model, X, inputs, Upair, seg, t):
+    """One evaluation of the right-hand side at time t (stage inputs row 0, stage 0); for
+    tests."""
+    geo, mag, pairs, tix, c, snz, seg_start, body, ctl, sens, fpieces, fptr, funits, acc = model
+    grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
     nx = X.shape[0]
     npair = pairs.shape[0]
     ny = 3 * npair
@@ -784,31 +910,33 @@ def rhs_once(
     wm = np.zeros((8, mag.shape[0]))
     Q = np.zeros(8)
     v = np.zeros(nxc + ny + npair)
-    K = np.zeros((4, nx))
+    K = np.zeros((3, nx))
     U = Upair.copy()
     if not continuous:
         _magnet_commands(U, mag, wm)
+    dims = (ixc, nxc if continuous else 0, iacc)
     _stage(
-        X, qext, d_in, dd_in, 0, 0, has_rail, continuous, ixc, nxc if continuous else 0, iacc,
-        U, ctl, geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, 0, True,
+        X, qext, d_in, dd_in, 0, 0, t, fpieces, fptr, funits, continuous, dims, U, ctl,
+        geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, 0, True,
     )  # fmt: skip
     return K[0].copy(), wm.copy(), U
 
 
 @njit(**_JIT)
-def measure_once(
-    X, qext, d_in, dd_in, has_rail, geo, mag, pairs, c, snz, body, seg, tix, acc, sin, ny,
-):  # fmt: skip
-    """The true measurement vector y (length ``ny``) at state X (stage inputs row 0, stage 0,
+def measure_once(model, X, inputs, seg, t):
+    """The true measurement vector y at state X and time t (stage inputs row 0, stage 0,
     per-sample inputs row 0), as the digital controller samples it; for tests."""
+    geo, mag, pairs, tix, c, snz, seg_start, body, ctl, sens, fpieces, fptr, funits, acc = model
+    grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
+    ny = sens.shape[1]
     wm = np.zeros((8, mag.shape[0]))
     Q = np.zeros(8)
     y = np.zeros(ny)
-    _magnets(X, d_in, dd_in, 0, 0, has_rail, geo, mag, c, tix, wm, Q, True)
+    _magnets(X, d_in, dd_in, 0, 0, d_in.shape[0] > 0, geo, mag, c, tix, wm, Q, True)
     _measure(wm, pairs, c[_C_DELTA0], y, 0)
     if ny > 3 * pairs.shape[0]:
-        _measure_extended(X, wm, Q, qext, 0, 0, pairs, c, snz, body, seg, acc, sin, 0, y,
-                          np.zeros(6))  # fmt: skip
+        fq = _external_force(qext, 0, 0, t, fpieces, fptr, funits)
+        _measure_extended(X, wm, Q, fq, pairs, c, snz, body, seg, acc, sin, 0, y, np.zeros(6))
     return y
 
 

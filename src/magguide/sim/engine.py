@@ -43,11 +43,15 @@ coil's delivered voltage and the negated negative coil's). The digital path adds
 precomputed) measurement noise, an optional first-order sensor filter and quantisation
 (:class:`SensorChain`).
 
-Fixed-step classical RK4 with step ``h = T/n_sub`` (T the sample period), inputs evaluated
-at each step's start (right limit), midpoint and end (left limit), so force and load edges
-on step boundaries are exact. Outputs are decimated; events (touchdown, saturation) and
-extremes are tracked at every step. Divergence (a gap ≤ 0 or a non-finite state) stops the
-run with a status instead of writing NaN.
+Fixed-step third-order Runge–Kutta (Kutta's: stages at a step's start, midpoint and end)
+with step ``h = T/n_sub`` (T the sample period), inputs evaluated at each step's start
+(right limit), midpoint and end (left limit), so force and load edges on step boundaries
+are exact. At h = 100 µs it agrees with a tight ``solve_ivp`` of the same equations to
+4e-11 m in the gaps on the wall impact (1e-11 m with the classical RK4, which needs a
+quarter more right-hand sides) and to 0.5 µm through saturation and touchdown. Outputs are
+decimated; events (touchdown, saturation) and extremes are tracked at every step.
+Divergence (a gap ≤ 0 or a non-finite state) stops the run with a status instead of
+writing NaN.
 """
 
 from __future__ import annotations
@@ -65,6 +69,7 @@ from ..errors import SimulationError
 from ..model.sensors import SensorChain
 from ..validation import check_run_memory, warn_long_run
 from ._kernels import measure_once, rhs_once, run_chunk_continuous, run_chunk_digital
+from .equilibrium import Equilibrium
 from .layout import (
     _C_STEP,
     _I_DROPPED,
@@ -77,6 +82,10 @@ from .layout import (
     N_ACC,
     STATUS_GAP,
     STATUS_OK,
+    ChunkInputs,
+    KernelModel,
+    KernelState,
+    KernelWork,
     OutputLayout,
     RawRun,
     StepGrid,
@@ -86,7 +95,13 @@ from .plant import MassSegments, PlantModel, mass_segments, plant_model
 
 
 class InputSchedule(Protocol):
-    """External inputs, evaluated vectorised on the step grid."""
+    """External inputs, evaluated vectorised on the step grid.
+
+    An input schedule may also offer ``force_pieces() -> (pieces, pointers, units)``, its
+    Q_ext as piecewise-linear columns (see
+    :meth:`magguide.sim.scenarios.ResolvedScenario.force_pieces`); the kernel then
+    evaluates Q_ext itself and :meth:`generalized_force` is not called.
+    """
 
     def generalized_force(self, t: np.ndarray) -> np.ndarray:
         """Q_ext [N, N·m], shape ``t.shape + (6,)``, at times t [s] (see :func:`stage_times`)."""
@@ -132,6 +147,9 @@ class Engine:
     sample_inputs : callable, optional
         Per-sample inputs of an extended controller (see :data:`SampleInputs`); default
         :func:`standstill_inputs`.
+    start : Equilibrium, optional
+        State to start from (:func:`magguide.sim.equilibrium.static_equilibrium`); default
+        the working point at rest, :meth:`initial_state`.
     """
 
     plant: PlantModel
@@ -140,6 +158,7 @@ class Engine:
     inputs: InputSchedule
     sensors: SensorChain | None = None
     sample_inputs: SampleInputs | None = None
+    start: Equilibrium | None = None
 
     def __post_init__(self) -> None:
         c = self.controller
@@ -181,26 +200,13 @@ class Engine:
     def measurement(self, X: np.ndarray, t: float = 0.0) -> np.ndarray:
         """The true (noise-free) measurement vector y the digital controller samples at
         state X and time t [s] (for checks)."""
-        p = self.plant
-        qext, d_in, dd_in, has_rail = self._inputs_at(t)
-        geo, mag, pairs, snz = p.packed
-        return measure_once(
-            np.ascontiguousarray(X, dtype=float), qext, d_in, dd_in, has_rail, geo, mag,
-            pairs, p.consts, snz, self.segments.packed, 0, p.index, self._acc(),
-            self._sample_inputs(np.array([float(t)])), self.n_measurements,
+        inputs = self._stage_inputs(
+            np.full((1, 3), float(t)), np.zeros(10, dtype=np.int64),
+            np.zeros((1, self.n_measurements)), False, self._sample_inputs(np.array([float(t)])),
         )  # fmt: skip
-
-    def _inputs_at(self, t: float):
-        """(Q_ext, d, ḋ, has_rail) of all three stages of one step at time t [s] (for checks)."""
-        ts = np.full((1, 3), float(t))
-        qext = np.ascontiguousarray(self.inputs.generalized_force(ts), dtype=float)
-        rail = self.inputs.rail_offsets(ts)
-        if rail is None:
-            d_in = dd_in = np.zeros((1, 3, self.plant.n_magnets))
-        else:
-            d_in = np.ascontiguousarray(rail[0], dtype=float)
-            dd_in = np.ascontiguousarray(rail[1], dtype=float)
-        return qext, d_in, dd_in, rail is not None
+        return measure_once(
+            self.kernel_model(), np.ascontiguousarray(X, dtype=float), inputs, 0, float(t)
+        )
 
     @property
     def continuous(self) -> bool:
@@ -219,14 +225,14 @@ class Engine:
         ``pair_voltages``: the held output of a digital controller [V] (ignored when the
         controller is continuous).
         """
-        p, ctrl = self.plant, self.controller
-        qext, d_in, dd_in, has_rail = self._inputs_at(t)
-        geo, mag, pairs, snz = p.packed
+        p = self.plant
+        ts = np.full((1, 3), float(t))
         U = np.zeros(p.n_pairs) if pair_voltages is None else np.asarray(pair_voltages, float)
         dX, _, _ = rhs_once(
-            self.continuous, np.ascontiguousarray(X, dtype=float), qext, d_in, dd_in,
-            has_rail, U, ctrl.packed, geo, mag, pairs, p.consts, snz,
-            self.segments.packed, segment, p.index,
+            self.continuous, self.kernel_model(), np.ascontiguousarray(X, dtype=float),
+            self._stage_inputs(ts, np.zeros(10, dtype=np.int64),
+                               np.zeros((1, self.n_measurements)), False, np.zeros((1, 1))),
+            U, segment, float(t),
         )  # fmt: skip
         return dX
 
@@ -237,6 +243,156 @@ class Engine:
         X = np.zeros(12 + nm + nxc + N_ACC)
         X[12 : 12 + nm] = self.plant.flux0
         return X
+
+    def kernel_model(
+        self, step: float | None = None, controller: LinearController | None = None
+    ) -> KernelModel:
+        """The static arrays the kernels read (:class:`~magguide.sim.layout.KernelModel`).
+
+        ``step``: the RK step h [s] stored in the constants (default: the plant's, unset);
+        ``controller``: the one the kernel applies (default the engine's).
+        """
+        ctrl = self.controller if controller is None else controller
+        p, sens = self.plant, self.sensors
+        assert sens is not None
+        geo, mag, pairs, snz = p.packed
+        consts = p.consts.copy()
+        if step is not None:
+            consts[_C_STEP] = step
+        processing = float(np.any(sens.filter_coefficient > 0) or np.any(sens.quantization > 0))
+        sens_arr = np.ascontiguousarray(
+            np.stack(
+                [
+                    sens.filter_coefficient,
+                    sens.quantization,
+                    np.full(self.n_measurements, processing),
+                ]
+            ),
+            dtype=float,
+        )
+        pieces = getattr(self.inputs, "force_pieces", None)
+        if pieces is None:  # inputs given on the stage times only
+            fp, fptr, funits = np.zeros((1, 3)), np.zeros(1, dtype=np.int64), np.zeros((1, 6))
+        else:
+            fp, fptr, funits = (np.ascontiguousarray(a) for a in pieces())
+        return KernelModel(
+            geo, mag, pairs, p.index, consts, snz, self.segments.start, self.segments.packed,
+            ctrl.packed, sens_arr, fp, fptr, funits, self._acc(),
+        )  # fmt: skip
+
+    def _kernel_state(self, ctrl: LinearController) -> KernelState:
+        """Initial state, controller (``ctrl``'s) and event buffers of a run."""
+        nm, ny = self.plant.n_magnets, self.n_measurements
+        extremes = np.zeros((3, nm))
+        extremes[0] = np.inf
+        start = self.start
+        if start is None or ctrl is not self.controller:  # an external controller: x_c = U
+            X = self.initial_state() if start is None else start.state(self.continuous)
+            xc, Upair = np.zeros(ctrl.n_states), None
+        else:
+            X, xc, Upair = (
+                start.state(self.continuous),
+                start.controller_state,
+                start.pair_voltages,
+            )
+        return KernelState(
+            X=np.array(X, dtype=float),
+            xc=np.array(xc, dtype=float) if not self.continuous else np.zeros(0),
+            Upair=np.zeros(self.plant.n_pairs) if Upair is None else np.array(Upair, dtype=float),
+            yf=np.zeros(ny),
+            istate=np.zeros(5, dtype=np.int64),
+            flags=np.zeros(nm, dtype=np.int64),
+            extremes=extremes,
+            events=np.zeros((EVENT_CAPACITY, 4), dtype=np.int64),
+        )
+
+    def _kernel_work(self, nx: int, ctrl: LinearController) -> KernelWork:
+        """Scratch arrays of a run under ``ctrl`` (the kernels allocate nothing)."""
+        nm, npair, ny = self.plant.n_magnets, self.plant.n_pairs, self.n_measurements
+        return KernelWork(
+            wm=np.zeros((8, nm)),
+            Q=np.zeros(8),
+            y=np.zeros(ny),
+            v=np.zeros(ctrl.n_states + ny + npair),
+            K=np.zeros((3, nx)),
+            Xs=np.zeros(nx),
+            qd=np.zeros(6),
+        )
+
+    def _chunk_inputs(
+        self, grid: StepGrid, k0: int, n: int, final: bool, stream, external: bool
+    ) -> ChunkInputs:
+        """Stage inputs, noise rows, sample inputs and the grid vector of the steps
+        k0 .. k0+n−1 (``stream``: the sensor chain's :meth:`~SensorChain.stream`)."""
+        ny = self.n_measurements
+        npair = self.plant.n_pairs
+        ctrl = self.controller
+        sens = self.sensors
+        assert sens is not None
+        ts = stage_times(k0, max(n, 1), grid.step)
+        # samples taken in this chunk: steps k0 .. k0+n−1 (and k0+n when final); chunks
+        # start on samples, so each sample draws its noise row exactly once
+        sample0 = -(-k0 // grid.substeps)
+        last = (k0 + n if final else k0 + n - 1) // grid.substeps
+        n_samples = max(1, last - sample0 + 1)
+        sin = self._sample_inputs((sample0 + np.arange(n_samples)) * grid.sample_time)
+        noisy = bool(sens.noisy and ctrl.digital and not external)
+        if noisy:
+            noise = stream.rows(sample0, n_samples)
+            if ctrl.extended:  # ρ·s_mid carries the gap sensors' mean noise, times ρ
+                o = 4 * npair + self._acc().shape[0]
+                rs = noise[:, o : o + npair]
+                np.add(noise[:, :npair], noise[:, 3 * npair : 4 * npair], out=rs)
+                rs *= 0.5 * sin[:, :1]
+            noise = np.ascontiguousarray(noise)
+        else:
+            noise = np.zeros((1, ny))
+        nxc = ctrl.n_states if self.continuous else 0
+        ixc = 12 + self.plant.n_magnets
+        gridv = np.array(
+            [k0, n, int(final), grid.substeps, grid.output_every, int(self.continuous), ixc,
+             nxc, ixc + nxc, sample0],
+            dtype=np.int64,
+        )  # fmt: skip
+        return self._stage_inputs(ts, gridv, noise, noisy, sin)
+
+    def _stage_inputs(
+        self, ts: np.ndarray, gridv: np.ndarray, noise: np.ndarray, noisy: bool, sin: np.ndarray
+    ) -> ChunkInputs:
+        """The inputs at the stage times ``ts`` (n, 3): Q_ext unless the inputs give it as
+        force pieces (:meth:`kernel_model`), the rail offsets if any."""
+        nm = self.plant.n_magnets
+        if hasattr(self.inputs, "force_pieces"):  # evaluated by the kernel
+            qext = np.zeros((0, 3, 6))
+        else:
+            qext = np.ascontiguousarray(self.inputs.generalized_force(ts), dtype=float)
+        rail = self.inputs.rail_offsets(ts)
+        if rail is None:
+            d_in = dd_in = np.zeros((0, 3, max(1, nm)))
+        else:
+            d_in = np.ascontiguousarray(rail[0], dtype=float)
+            dd_in = np.ascontiguousarray(rail[1], dtype=float)
+        return ChunkInputs(gridv, qext, d_in, dd_in, noise, noisy, sin)
+
+    def _check_grid(self, grid: StepGrid) -> None:
+        ctrl = self.controller
+        if ctrl.digital and not math.isclose(ctrl.sample_time, grid.sample_time, rel_tol=1e-9):
+            raise SimulationError(
+                f"controller sample time {ctrl.sample_time:g} s differs from the grid's "
+                f"{grid.sample_time:g} s"
+            )
+
+    @staticmethod
+    def _chunk_steps(grid: StepGrid, chunk_steps: int | None) -> int:
+        """Steps per kernel call: whole output rows and whole controller samples."""
+        if chunk_steps is None:
+            chunk_steps = max(grid.output_every, int(round(0.05 / grid.step)))
+        chunk = max(grid.output_every, (chunk_steps // grid.output_every) * grid.output_every)
+        # digital sample count must align: a chunk starting at k0 samples at k0 % n_sub == 0
+        chunk = max(chunk, grid.substeps)
+        if chunk % grid.substeps:
+            chunk += grid.substeps - chunk % grid.substeps
+        return chunk
 
     def run(
         self,
@@ -253,108 +409,37 @@ class Engine:
         controller and sensor chain are then bypassed, one sample per kernel call. The last
         output row keeps the command of the sample before it.
         """
-        p, ctrl, seg, sens = self.plant, self.controller, self.segments, self.sensors
-        assert sens is not None
+        self._check_grid(grid)
+        assert self.sensors is not None
+        ctrl = self.controller
         if external is not None:
             if not ctrl.digital:
                 raise SimulationError("an external controller needs a digital engine controller")
-            ctrl = _hold(p.n_pairs, ny=p.n_measurements, sample_time=ctrl.sample_time)
-        if ctrl.digital and not math.isclose(ctrl.sample_time, grid.sample_time, rel_tol=1e-9):
-            raise SimulationError(
-                f"controller sample time {ctrl.sample_time:g} s differs from the grid's "
-                f"{grid.sample_time:g} s"
-            )
-        nm, npair, ny = p.n_magnets, p.n_pairs, self.n_measurements
-        layout = OutputLayout(nm, npair)
-        X = self.initial_state()
-        nxc = ctrl.n_states if self.continuous else 0
-        ixc = 12 + nm
-        iacc = ixc + nxc
-        xc = np.zeros(0 if self.continuous else ctrl.n_states)
-        Upair = np.zeros(npair)
-        yf = np.zeros(ny)
-        istate = np.zeros(5, dtype=np.int64)
-        flags = np.zeros(nm, dtype=np.int64)
-        extremes = np.zeros((3, nm))
-        extremes[0] = np.inf
+            ctrl = _hold(self.plant.n_pairs, ny=self.n_measurements, sample_time=ctrl.sample_time)
+        layout = OutputLayout(self.plant.n_magnets, self.plant.n_pairs)
         check_run_memory(grid.n_rows, layout.width, f"simulating {grid.duration:.4g} s")
         warn_long_run(grid.n_steps, f"simulating {grid.duration:.4g} s")
-        out = np.zeros((grid.n_rows, layout.width))
-        events_buf = np.zeros((EVENT_CAPACITY, 4), dtype=np.int64)
+        chunk = grid.substeps if external is not None else self._chunk_steps(grid, chunk_steps)
+        model = self.kernel_model(grid.step, ctrl)
+        state = self._kernel_state(ctrl)
+        work = self._kernel_work(state.X.shape[0], ctrl)
+        istate = state.istate
+        out = np.empty((grid.n_rows, layout.width))  # every row is written (np.zeros: +0.2 ms)
         events: list[tuple[int, int, int, int]] = []
-        dropped = 0
-        if chunk_steps is None:
-            chunk_steps = max(grid.output_every, int(round(0.05 / grid.step)))
-        chunk = max(grid.output_every, (chunk_steps // grid.output_every) * grid.output_every)
-        # digital sample count must align: a chunk starting at k0 samples at k0 % n_sub == 0
-        chunk = max(chunk, grid.substeps)
-        if chunk % grid.substeps:
-            chunk += grid.substeps - chunk % grid.substeps
-        if external is not None:
-            chunk = grid.substeps
-        stream = sens.stream(grid.sample_time)
-        acc = self._acc()
-        ctl = ctrl.packed
-        geo, mag, pairs, snz = p.packed
-        body = seg.packed
-        consts = p.consts.copy()
-        consts[_C_STEP] = grid.step
-        processing = float(np.any(sens.filter_coefficient > 0) or np.any(sens.quantization > 0))
-        sens_arr = np.ascontiguousarray(
-            np.stack([sens.filter_coefficient, sens.quantization, np.full(ny, processing)]),
-            dtype=float,
-        )
-        empty3 = np.zeros((1, 3, max(1, nm)))
+        stream = self.sensors.stream(grid.sample_time)
+        kernel = run_chunk_continuous if self.continuous else run_chunk_digital
         t_start = time.perf_counter()
         k0 = 0
         stop_step = None
         while True:
             n = min(chunk, grid.n_steps - k0)
             final = k0 + n >= grid.n_steps
-            m = max(n, 1)
-            ts = stage_times(k0, m, grid.step)
-            qext = np.ascontiguousarray(self.inputs.generalized_force(ts), dtype=float)
-            rail = self.inputs.rail_offsets(ts)
-            if rail is None:
-                d_in, dd_in, has_rail = empty3, empty3, False
-            else:
-                d_in = np.ascontiguousarray(rail[0], dtype=float)
-                dd_in = np.ascontiguousarray(rail[1], dtype=float)
-                has_rail = True
-            # samples taken in this chunk: steps k0 .. k0+n−1 (and k0+n when final); chunks
-            # start on samples, so each sample draws its noise row exactly once
-            sample0 = -(-k0 // grid.substeps)
-            last = (k0 + n if final else k0 + n - 1) // grid.substeps
-            n_samples = max(1, last - sample0 + 1)
-            if external is not None:
-                xc[:] = external(k0, X)
-            sin = self._sample_inputs((sample0 + np.arange(n_samples)) * grid.sample_time)
-            if sens.noisy and ctrl.digital and external is None:
-                noise = stream.rows(sample0, n_samples)
-                if ctrl.extended:  # ρ·s_mid carries the gap sensors' mean noise, times ρ
-                    o = 4 * npair + acc.shape[0]
-                    rs = noise[:, o : o + npair]
-                    np.add(noise[:, :npair], noise[:, 3 * npair : 4 * npair], out=rs)
-                    rs *= 0.5 * sin[:, :1]
-                noise = np.ascontiguousarray(noise)
-                has_noise = True
-            else:
-                noise = np.zeros((1, ny))
-                has_noise = False
             istate[_I_NEV] = 0
-            gridv = np.array(
-                [k0, n, int(final), grid.substeps, grid.output_every, int(self.continuous),
-                 ixc, nxc, iacc, sample0],
-                dtype=np.int64,
-            )  # fmt: skip
-            kernel = run_chunk_continuous if self.continuous else run_chunk_digital
-            taken = kernel(
-                X, xc, Upair, yf, istate, flags, extremes, gridv, qext, d_in, dd_in, has_rail,
-                noise, has_noise, sens_arr, geo, mag, pairs, consts, snz, seg.start, body,
-                ctl, out, events_buf, p.index, acc, sin,
-            )  # fmt: skip
-            events.extend(tuple(int(v) for v in e) for e in events_buf[: istate[_I_NEV]])
-            dropped = int(istate[_I_DROPPED])
+            if external is not None:
+                state.xc[:] = external(k0, state.X)
+            inputs = self._chunk_inputs(grid, k0, n, final, stream, external is not None)
+            taken = kernel(model, state, work, inputs, out)
+            events.extend(tuple(int(v) for v in e) for e in state.events[: istate[_I_NEV]])
             if istate[_I_STATUS] != STATUS_OK:
                 stop_step = k0 + taken
                 break
@@ -370,20 +455,22 @@ class Engine:
             # finite one only if the gap check stopped it before stepping)
             last = stop_step if istate[_I_STATUS] == STATUS_GAP else stop_step - 1
             n_rows = max(1, last // grid.output_every + 1)
-        t = np.arange(n_rows) * grid.output_every * grid.step
+        X = state.X
+        nxc = ctrl.n_states if self.continuous else 0
+        ixc = 12 + self.plant.n_magnets
         return RawRun(
-            time=t,
+            time=np.arange(n_rows) * grid.output_every * grid.step,
             rows=out if n_rows == out.shape[0] else out[:n_rows].copy(),
             layout=layout,
             events=events,
-            dropped_events=dropped,
-            extremes=extremes,
+            dropped_events=int(istate[_I_DROPPED]),
+            extremes=state.extremes,
             status=int(istate[_I_STATUS]),
             stop_time=None if stop_step is None else stop_step * grid.step,
             grid=grid,
             wall_time=wall,
             final_state=X.copy(),
-            final_controller_state=(X[ixc : ixc + nxc] if self.continuous else xc).copy(),
+            final_controller_state=(X[ixc : ixc + nxc] if self.continuous else state.xc).copy(),
         )
 
 
@@ -407,11 +494,11 @@ __all__ = [
     "OutputLayout",
     "PlantModel",
     "RawRun",
+    "SampleInputs",
     "SensorChain",
     "StepGrid",
     "mass_segments",
     "plant_model",
-    "SampleInputs",
     "stage_times",
     "standstill_inputs",
     "tracking_times",

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -55,6 +56,68 @@ EVENT_CAPACITY = 4096
 """Transitions recorded per chunk; more are counted as dropped."""
 
 
+# ---------------------------------------------------------------------------------------------
+# what the kernels are called with (the array layouts are described in magguide.sim._kernels)
+# ---------------------------------------------------------------------------------------------
+
+
+class KernelModel(NamedTuple):
+    """The static arrays of one run: plant, mass segments, controller, sensor chain."""
+
+    geo: np.ndarray  # (n_pts + n_ax, 4) points and axes
+    mag: np.ndarray  # (nm, 4) axis row, sign along the axis, pair, sign in the pair
+    pairs: np.ndarray  # (np, 2) int64 positive, negative magnet of each pair
+    tix: np.ndarray  # int64 CSR index: axes per point, magnets per axis
+    consts: np.ndarray  # (_N_CONST,) constants, the step h included
+    snz: np.ndarray  # (n_nz, 4) structural nonzeros: row, column, K_s, C_s
+    seg_start: np.ndarray  # (n_seg,) int64 first step of each mass segment
+    body: np.ndarray  # (n_seg, 96) M⁻¹, first moments, inertia, jump of each segment
+    ctl: np.ndarray  # (nxc + np, nxc + ny + np [+ 1]) controller matrix [, state limits]
+    sens: np.ndarray  # (3, ny) sensor filter coefficient, quantisation, processing flag
+    fpieces: np.ndarray  # (n, 3) piecewise-linear force columns: start, value, slope
+    fptr: np.ndarray  # (n_col + 1,) int64 first piece of each column
+    funits: np.ndarray  # (n_col, 6) generalised force per unit of each column
+    acc: np.ndarray  # (n_acc, 8) accelerometers of an extended controller (0 rows: none)
+
+
+class KernelState(NamedTuple):
+    """What a run carries from one chunk to the next (updated in place by the kernel)."""
+
+    X: np.ndarray  # continuous state
+    xc: np.ndarray  # digital controller state
+    Upair: np.ndarray  # pair voltages (held between digital samples) [V]
+    yf: np.ndarray  # sensor filter states
+    istate: np.ndarray  # int64: segment, status, events in this chunk, dropped events, -
+    flags: np.ndarray  # int64 per magnet: event bits at the last step
+    extremes: np.ndarray  # (3, nm): min gap, max |i|, max |U|
+    events: np.ndarray  # (EVENT_CAPACITY, 4) int64 transitions: step, magnet, kind, on
+
+
+class KernelWork(NamedTuple):
+    """Scratch arrays of the step kernels (which allocate nothing themselves)."""
+
+    wm: np.ndarray  # (8, nm) magnet quantities
+    Q: np.ndarray  # (8,) generalised force, contact and rail power
+    y: np.ndarray  # (ny,) measurements
+    v: np.ndarray  # controller work vector (x_c, y, U_sat − U)
+    K: np.ndarray  # (3, nx) stage derivatives
+    Xs: np.ndarray  # (nx,) stage state
+    qd: np.ndarray  # (6,) velocities when a load joins
+
+
+class ChunkInputs(NamedTuple):
+    """The inputs of the steps of one chunk."""
+
+    grid: np.ndarray  # int64: k0, n_steps, final, n_sub, n_out, continuous, ixc, nxc, iacc,
+    #                   sample0
+    qext: np.ndarray  # (n, 3, 6) generalised external force at the stages (0 rows: none)
+    d_in: np.ndarray  # (n, 3, nm) rail offsets at the stages (0 rows: none)
+    dd_in: np.ndarray  # their rates
+    noise: np.ndarray  # (n_samples, ny) measurement noise rows (or (1, ny) unused)
+    has_noise: bool
+    sin: np.ndarray  # (n_samples, 1 + n_inputs) per-sample inputs: ρ, input channels
+
+
 @dataclass(frozen=True)
 class StepGrid:
     """Fixed step grid: h = T/n_sub, outputs every ``output_every`` steps.
@@ -86,11 +149,22 @@ class StepGrid:
         """
         if not duration > 0:
             raise SimulationError(f"duration = {duration!r}: must be > 0 s")
-        n_sub = max(1, math.ceil(sample_time / max_step - 1e-9))
-        h = sample_time / n_sub
-        every = max(1, round(1.0 / (output_rate * h)))
+        h, n_sub, every = cls._steps(sample_time, max_step, output_rate)
         n_out = math.ceil(duration / (every * h) - 1e-9)
         return cls(h, n_sub, every, n_out * every)
+
+    @staticmethod
+    def _steps(sample_time: float, max_step: float, output_rate: float) -> tuple[float, int, int]:
+        """(h [s], n_sub, steps per output row) of a grid."""
+        n_sub = max(1, math.ceil(sample_time / max_step - 1e-9))
+        h = sample_time / n_sub
+        return h, n_sub, max(1, round(1.0 / (output_rate * h)))
+
+    @classmethod
+    def row_interval(cls, sample_time: float, max_step: float, output_rate: float) -> float:
+        """Time between output rows [s] of the grids :meth:`build` makes with these settings."""
+        h, _, every = cls._steps(sample_time, max_step, output_rate)
+        return every * h
 
     @property
     def sample_time(self) -> float:
@@ -113,7 +187,8 @@ class StepGrid:
 
 
 def stage_times(k0: int, n: int, h: float) -> np.ndarray:
-    """Times (n, 3) of RK4 stages of steps k0..k0+n−1: start (right limit), mid, end (left).
+    """Times (n, 3) of the Runge–Kutta stages of steps k0..k0+n−1: start (right limit), mid,
+    end (left).
 
     The limits are taken by offsetting the edges by 1e-9·h, so that a step profile whose
     edge lies on a step boundary is seen "on" in the step after the edge only.

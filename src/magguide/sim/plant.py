@@ -11,6 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .._cache import Memo
 from ..errors import SimulationError
 from ..model.carbody import (
     Load,
@@ -20,8 +21,8 @@ from ..model.carbody import (
     structural_stiffness,
 )
 from ..model.magnet import HybridMagnet
-from ..model.topology import Topology
-from ..params import MU0, Params
+from ..model.topology import Topology, displacement_jacobian
+from ..params import MU0, Params, section_key
 from . import layout
 from .layout import CURRENT_LIMIT_BAND
 
@@ -112,6 +113,24 @@ class PlantModel:
             snz = np.zeros((1, 4))
         return geo, mag, pairs.astype(np.int64), snz
 
+    @cached_property
+    def gap_rows(self) -> np.ndarray:
+        """(n_magnets, 6): ``−∂δ_j/∂q`` at the working point, ``n_jᵀ ∂u(r_j)/∂q`` at q = 0."""
+        return np.array(
+            [
+                self.mag_normal[j] @ displacement_jacobian(self.points[k], int(self.point_half[k]))
+                for j, k in enumerate(self.mag_point)
+            ]
+        )
+
+    def _share_geometry(self, topology: Topology) -> None:
+        """Take the packed arrays of an equal plant built before (the arrays depend on the
+        topology and the structural matrices only; a case of a temperature sweep would
+        rebuild them in Python: ~0.2 ms)."""
+        key = (topology, self.Ks.tobytes(), self.Cs.tobytes())
+        packed, index, rows = _GEOMETRY.get(key, lambda: (self.packed, self.index, self.gap_rows))
+        self.__dict__.update(packed=packed, index=index, gap_rows=rows)
+
     @property
     def n_pairs(self) -> int:
         """Number of opposed pairs."""
@@ -128,8 +147,25 @@ class PlantModel:
         return float(self.consts[layout._C_DELTA0])
 
 
+PLANT_SECTIONS = ("magnet", "coil", "amplifier", "gap", "car", "torsion")
+"""The parameter sections a :class:`PlantModel` depends on (its cache key, with the topology)."""
+
+
 def plant_model(params: Params, topology: Topology) -> PlantModel:
-    """Collect the arrays of the plant from parameters and topology."""
+    """Collect the arrays of the plant from parameters and topology.
+
+    The same sections (:data:`PLANT_SECTIONS`) and topology give the same (immutable)
+    :class:`PlantModel`, with its packed arrays computed once.
+    """
+    key = (section_key(params, PLANT_SECTIONS), topology)
+    return _PLANTS.get(key, lambda: _new_plant_model(params, topology))
+
+
+_PLANTS: Memo[PlantModel] = Memo(64)
+_GEOMETRY: Memo[tuple] = Memo(16)
+
+
+def _new_plant_model(params: Params, topology: Topology) -> PlantModel:
     mag = HybridMagnet.from_params(params)
     keys: list[tuple[float, float, float, int]] = []
     mag_point = []
@@ -161,7 +197,7 @@ def plant_model(params: Params, topology: Topology) -> PlantModel:
     consts[layout._C_KB] = params.gap.backup_stiffness
     consts[layout._C_CB] = params.gap.backup_damping
     consts[layout._C_NPTS] = points.shape[0]
-    return PlantModel(
+    plant = PlantModel(
         points=points,
         point_half=point_half,
         mag_point=np.array(mag_point, dtype=np.int64),
@@ -177,6 +213,8 @@ def plant_model(params: Params, topology: Topology) -> PlantModel:
         magnet=mag,
         flux0=float(mag.flux(params.gap.nominal, 0.0)),
     )
+    plant._share_geometry(topology)
+    return plant
 
 
 @dataclass(frozen=True)
@@ -227,7 +265,19 @@ class MassSegments:
 
 
 def mass_segments(params: Params, joins: Sequence[tuple[int, Load]]) -> MassSegments:
-    """Mass segments from loads joining at step indices (0 = aboard from the start)."""
+    """Mass segments from loads joining at step indices (0 = aboard from the start).
+
+    Cached on the car's parameters and the joins (the result is immutable).
+    """
+    joins = tuple((int(step), load) for step, load in joins)
+    key = (section_key(params, ("car",)), joins)
+    return _SEGMENTS.get(key, lambda: _new_mass_segments(params, joins))
+
+
+_SEGMENTS: Memo[MassSegments] = Memo(256)
+
+
+def _new_mass_segments(params: Params, joins: Sequence[tuple[int, Load]]) -> MassSegments:
     by_step: dict[int, list[Load]] = {}
     for step, load in joins:
         if step < 0:

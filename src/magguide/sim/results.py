@@ -83,7 +83,7 @@ class Event:
 class PowerMetrics:
     """Copper power of the coils and the amplifiers' energy over a run (SI: W, J, s).
 
-    Totals come from the engine's accumulators (integrated at every RK4 step): ``energy``
+    Totals come from the engine's accumulators (integrated at every Runge–Kutta step): ``energy``
     is ``∫ Σ R·i² dt`` and ``amplifier_energy`` ``∫ Σ U·i dt``, the energy the (ideal)
     amplifiers put into the coils — negative when the coils return it. Their difference is
     the energy stored in the magnetic circuits plus the work the magnets did on the car

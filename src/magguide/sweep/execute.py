@@ -314,30 +314,9 @@ def _run(spec, out, manifest, columns, evaluator, backend, resume, console, prog
         if n_pending and callable(warm_up) and not isinstance(backend, _SerialBackend):
             warm_up()  # compile (or load) the kernels once here, not in every worker
         size = spec.batch_size or auto_batch_size(n_pending, backend.width)
-        tasks: Iterable[list[int]] = pending_batches(spec.n_cases, done, size)
-        suspects: list[list[int]] = []  # single cases whose worker died: run each alone
+        tasks = pending_batches(spec.n_cases, done, size)
         with _progress_bar(console, progress, spec.n_cases, len(done)) as bar:
-            while tasks or suspects:
-                alone = not tasks
-                if alone:
-                    tasks, suspects = suspects, []
-                retry: list[list[int]] = []
-                for task, cols, lost in backend.map(tasks, window=1 if alone else None):
-                    if cols is None and len(task) > 1:
-                        # a worker died: halve the batch until the culprit is alone
-                        half = (len(task) + 1) // 2
-                        retry += [task[:half], task[half:]]
-                        continue
-                    if cols is None and not alone:
-                        suspects.append(task)  # the culprit, or a case that ran beside it
-                        continue
-                    if cols is None:
-                        cols = failed_batch(evaluator, spec, task, f"worker crashed: {lost}")
-                    store.write_part(cols)
-                    n_written += len(cols["case"])
-                    n_failed += sum(s != "ok" for s in cols["status"])
-                    bar.advance(len(cols["case"]), n_failed)
-                tasks = retry
+            n_written, n_failed = _run_tasks(backend, tasks, evaluator, spec, store, bar)
         elapsed = time.perf_counter() - t0
         complete = len(done) + n_written == spec.n_cases
         if complete:
@@ -352,6 +331,46 @@ def _run(spec, out, manifest, columns, evaluator, backend, resume, console, prog
         backend=backend.name,
         complete=complete,
     )
+
+
+def _run_tasks(
+    backend, tasks: Iterable[list[int]], evaluator, spec, store, bar
+) -> tuple[int, int]:
+    """Run the batches until every case is recorded; return (cases written, failed).
+
+    A batch lost with its worker (the process died) is halved and retried until the culprit
+    is alone; a single case lost beside others is a suspect, run again alone at the end
+    (one task at a time), and recorded as failed only if it is lost alone too.
+    """
+    n_written = n_failed = 0
+    suspects: list[list[int]] = []  # single cases whose worker died: run each alone
+    while tasks or suspects:
+        alone = not tasks
+        if alone:
+            tasks, suspects = suspects, []
+        retry: list[list[int]] = []
+        for task, cols, lost in backend.map(tasks, window=1 if alone else None):
+            if cols is None and len(task) > 1:
+                half = (len(task) + 1) // 2
+                retry += [task[:half], task[half:]]
+                continue
+            if cols is None and not alone:
+                suspects.append(task)  # the culprit, or a case that ran beside it
+                continue
+            written, failed = _record(store, evaluator, spec, task, cols, lost)
+            n_written += written
+            n_failed += failed
+            bar.advance(written, n_failed)
+        tasks = retry
+    return n_written, n_failed
+
+
+def _record(store, evaluator, spec, task: list[int], cols, lost: str) -> tuple[int, int]:
+    """Write one finished batch (a case lost alone as failed); return (written, failed)."""
+    if cols is None:
+        cols = failed_batch(evaluator, spec, task, f"worker crashed: {lost}")
+    store.write_part(cols)
+    return len(cols["case"]), sum(s != "ok" for s in cols["status"])
 
 
 def _remove_if_empty(out: Path) -> None:
