@@ -56,16 +56,7 @@ def test_reference_and_engine_agree_through_saturation():
     assert err < MICROMETRE
 
 
-# The continuous case passed on the zero-power branch; on the merged tree LSODA takes more
-# than 10 minutes on the clamped right-hand side (found at the stop of round 2, open).
-_CONTINUOUS_SLOW = pytest.mark.skip(
-    reason="LSODA reference does not finish in time with the continuous clamp (open)"
-)
-
-
-@pytest.mark.parametrize(
-    "controller", [pytest.param("continuous", marks=_CONTINUOUS_SLOW), "digital"]
-)
+@pytest.mark.parametrize("controller", ["continuous", "digital"])
 def test_zero_power_engine_matches_reference_with_the_offset_limit_active(params, controller):
     """1000 kg at the EN 81-20 eccentricity: the y pairs' offsets reach their limit within
     the run, so the clamp (continuous: integration stopped; digital: clipped) acts in both."""
@@ -74,4 +65,26 @@ def test_zero_power_engine_matches_reference_with_the_offset_limit_active(params
     setup = prepare(Scenario("heavy", 0.5, loads=(load,)), params=p, controller=controller)
     res, _, err = _compare(setup, rtol=1e-10)
     assert res.offset_limit.active
-    assert err < 1e-8  # the clamp's kink inside a step: measured 4e-10 m continuous
+    assert err < 1e-8  # the clamp's kink inside a step: measured 1.0e-10 m continuous
+
+
+def test_reference_holds_and_releases_the_offset_limit_as_the_engine(params):
+    """A 1200 N lateral pulse drives the y pairs' offsets onto −L; after it they leave the
+    bound again. The reference (projected dynamics, switches at located events) keeps
+    |w| ≤ L, sits exactly on the bound while held, releases both symmetric pairs (the solver
+    reports only one of two simultaneous switches) and agrees with the engine throughout."""
+    p = params.with_overrides({"controller": {"zero_power": True}})
+    force = ForceSpec((0.0, 0.0, 0.0), (0, 1, 0), 1200.0, "pulse", start=0.02, duration=0.2)
+    setup = prepare(Scenario("push", 0.6, forces=(force,)), params=p, controller="continuous")
+    res, ref, err = _compare(setup, rtol=1e-10)
+    lim = setup.engine.controller.state_limit
+    nm = setup.engine.plant.n_magnets
+    w = ref.states[:, 12 + nm : 12 + nm + len(lim)]
+    assert np.all(np.abs(w) <= lim)
+    held = np.abs(w) == lim
+    assert held[:, 4:].any(axis=0).all() and not held[:, :4].any()  # the y pairs held ...
+    assert not held[-1].any() and not res.offset_limit.active  # ... and released
+    assert np.allclose(w[-1], res.offset_limit.pair_offsets, rtol=0, atol=1e-10)  # 1.6e-12 m
+    assert err < 1e-8  # measured 1.7e-10 m
+    loose = simulate_reference(setup, rtol=1e-9)
+    assert np.abs(loose.gaps - ref.gaps).max() < 1e-10

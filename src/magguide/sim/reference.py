@@ -6,6 +6,17 @@ integrated by an adaptive solver at tight tolerance, piecewise between the input
 (force edges, loads joining; for a digital controller, every sample). It is slow and meant
 for tests and benchmarks: the compiled engine must agree with it.
 
+A continuous controller's state limit (the zero-power offset limit, ``|x_c,m| ≤ L_m``) is
+integrated as the projected dynamics it states, piecewise between switching events located
+by ``solve_ivp`` (:class:`_BoundEvent`): a free state runs with its rate until it reaches
+its bound, a held state sits exactly on the bound with rate zero until its rate turns
+inward, and each switch restarts the solver. The right-hand side is smooth on every piece;
+applying the switch inside the right-hand side instead makes it discontinuous at the bound,
+and whether LSODA recovers from the jump is luck: on the zero-power test it finished in
+1.4–1.6 s at rtol 1e-9 and 1.5e-10 but not within 45 s at 3e-10 and 7e-11; at 1e-10 it
+crept on past the bound in Adams order 1 at a constant 8.5e-13 s step, one evaluation per
+step, with 0.39 s of the run left.
+
 Examples
 --------
 >>> from magguide.sim.simulation import prepare
@@ -89,6 +100,10 @@ class ReferenceModel:
         self.nm = p.n_magnets
         self.nxc = 0 if self.ctrl.digital else self.ctrl.n_states
         self.seg = 0
+        limited = self.nxc and self.ctrl.limited
+        self.limit = np.asarray(self.ctrl.state_limit, dtype=float) if limited else None
+        self.held = np.zeros(self.nxc)  # the mode: +1 / −1 held at +L / −L, 0 free
+        self.raw_rate = np.zeros(self.nxc)  # the last rhs call's unclamped state rate
 
     # -- pieces of the model -----------------------------------------------------------------
 
@@ -170,10 +185,9 @@ class ReferenceModel:
         if not self.ctrl.digital:
             dU = 0.5 * (u_eff[p.pair_pos] - u_eff[p.pair_neg]) - U
             rate = self.ctrl.Ac @ xc + self.ctrl.Bc @ y + self.ctrl.Bw @ dU
-            if self.ctrl.limited:  # integration stops outward at a state's bound
-                lim = self.ctrl.state_limit
-                rate = np.where(((xc >= lim) & (rate > 0)) | ((xc <= -lim) & (rate < 0)), 0, rate)
-            dX[12 + nm : 12 + nm + nxc] = rate
+            self.raw_rate = rate
+            # a state held at its bound does not move (the switching: _BoundEvent)
+            dX[12 + nm : 12 + nm + nxc] = np.where(self.held != 0, 0.0, rate)
         Qext = self.inputs.generalized_force(np.array(t))
         g = self.gyroscopic(qd)
         Qc = -G.T @ Fc
@@ -299,13 +313,13 @@ def simulate_reference(
             tt = min(max(t, a + 1e-9 * (b - a)), b - 1e-9 * (b - a))
             return model.rhs(tt, x, U_now)
 
-        sol = solve_ivp(f, (a, b), X, method=method, rtol=rtol, atol=atol, t_eval=t_eval)
-        if not sol.success:
-            raise SimulationError(f"reference solver failed at t = {a:g} s: {sol.message}")
-        n_rhs += sol.nfev
-        out[inside] = sol.y[:, :-1].T
+        Y, nfev = _solve_with_bounds(
+            model, f, (a, b), X, t_eval, method=method, rtol=rtol, atol=atol
+        )
+        n_rhs += nfev
+        out[inside] = Y[:-1]
         filled |= inside
-        X = sol.y[:, -1].copy()
+        X = Y[-1].copy()
     at_end = (np.abs(t_out - edges[-1]) < 1e-12) & ~filled
     out[at_end] = X
     filled |= at_end
@@ -319,6 +333,137 @@ def simulate_reference(
         gaps=model.gaps(states, t_out[:n]),
         n_rhs=n_rhs,
         wall_time=wall,
+    )
+
+
+_MAX_SWITCHES = 10_000
+"""Bound switches allowed per interval between input edges (a guard against a chatter)."""
+
+
+class _BoundEvent:
+    """A switch of one limited controller state, as a terminal ``solve_ivp`` event.
+
+    ``hold``: the free state ``x_m`` reaches the bound ``side·L_m`` moving outward (root of
+    ``x_m − side·L_m``). ``release``: the state held at ``side·L_m`` gets a rate pointing
+    inward (root of its unclamped rate, crossing from ``side`` to ``−side``).
+    """
+
+    terminal = True
+
+    def __init__(self, model, f, m: int, side: float, hold: bool) -> None:
+        self.model, self.f, self.m, self.side, self.hold = model, f, m, side, hold
+        self.j = 12 + model.nm + m
+        self.direction = side if hold else -side
+
+    def __call__(self, t, x) -> float:
+        if self.hold:
+            return x[self.j] - self.side * self.model.limit[self.m]
+        self.f(t, x)  # sets the model's unclamped rate
+        return self.model.raw_rate[self.m]
+
+    def apply(self, X: np.ndarray) -> None:
+        """Switch the model's mode at the event's state X, putting x_m exactly on the bound
+        (the root leaves it within the solver's tolerance; held, it stays there exactly)."""
+        self.model.held[self.m] = self.side if self.hold else 0.0
+        X[self.j] = self.side * self.model.limit[self.m]
+
+
+def _bound_events(model, f) -> list[_BoundEvent]:
+    """The switches possible from the model's current mode (none without a state limit)."""
+    if model.limit is None:
+        return []
+    events = []
+    for m in np.flatnonzero(np.isfinite(model.limit)):
+        side = model.held[m]
+        if side:
+            events.append(_BoundEvent(model, f, m, side, hold=False))
+        else:
+            events += [_BoundEvent(model, f, m, s, hold=True) for s in (1.0, -1.0)]
+    return events
+
+
+def _settle_bounds(model, f, t: float, X: np.ndarray, released=()) -> None:
+    """The mode at a (re)start at time t [s]: at an interval's start the inputs may have
+    jumped, and after a switch another state may have switched with it (two symmetric pairs
+    do so within the root's tolerance, and the solver reports only the first event).
+
+    A held state whose rate no longer points outward is released. A free state on or beyond
+    its bound is put onto it and held if its rate points outward, unless an event has just
+    released it (its rate crosses zero there).
+    """
+    if model.limit is None:
+        return
+    f(t, X)
+    j0 = 12 + model.nm
+    for m in np.flatnonzero(np.isfinite(model.limit)):
+        x, rate, side, lim = X[j0 + m], model.raw_rate[m], model.held[m], model.limit[m]
+        if side:
+            if side * rate <= 0:
+                model.held[m] = 0.0
+        elif abs(x) >= lim:
+            X[j0 + m] = np.sign(x) * lim
+            if x * rate > 0 and m not in released:
+                model.held[m] = np.sign(x)
+
+
+def _solve_with_bounds(model, f, span, X, t_eval, **options) -> tuple[np.ndarray, int]:
+    """``solve_ivp`` over ``span``, restarted at every switch of a limited controller state.
+
+    Parameters
+    ----------
+    model : ReferenceModel
+    f : callable
+        Right-hand side ``f(t, X)`` of the interval.
+    span : tuple of float
+        Interval (a, b) [s].
+    X : ndarray
+        State at a (modified in place by a switch at a).
+    t_eval : ndarray
+        Output times in (a, b], ending with b [s].
+    **options
+        ``method``, ``rtol``, ``atol`` of ``solve_ivp``.
+
+    Returns
+    -------
+    Y : ndarray, shape (len(t_eval), nx)
+        States at ``t_eval``.
+    n_rhs : int
+        Right-hand-side evaluations of the solver (those of the events' roots not counted).
+
+    Raises
+    ------
+    SimulationError
+        If the solver fails, or the state limit switches more than ``_MAX_SWITCHES`` times.
+    """
+    t, b = span
+    Y = np.empty((len(t_eval), X.size))
+    done, n_rhs = 0, 0
+    _settle_bounds(model, f, t, X)
+    for _ in range(_MAX_SWITCHES):
+        if b - t <= 1e-12 * (b - span[0]):  # a switch at b itself
+            Y[done:] = X
+            return Y, n_rhs
+        events = _bound_events(model, f)
+        sol = solve_ivp(f, (t, b), X, t_eval=t_eval[done:], events=events or None, **options)
+        if not sol.success:
+            raise SimulationError(f"reference solver failed at t = {t:g} s: {sol.message}")
+        n_rhs += sol.nfev
+        k = len(sol.t)  # (no output time before the switch: sol.y is an empty list)
+        if k:
+            Y[done : done + k] = sol.y.T
+        done += k
+        if sol.status == 0:
+            return Y, n_rhs
+        # every event is terminal: the solver stops at the first root (ties: all of them)
+        fired = [ev for ev, te in zip(events, sol.t_events, strict=True) if te.size]
+        k = events.index(fired[0])
+        t, X = sol.t_events[k][0], sol.y_events[k][0].copy()
+        for ev in fired:
+            ev.apply(X)
+        _settle_bounds(model, f, t, X, released={ev.m for ev in fired if not ev.hold})
+    raise SimulationError(
+        f"reference: more than {_MAX_SWITCHES} switches of the controller's state limit "
+        f"before t = {b:g} s"
     )
 
 
