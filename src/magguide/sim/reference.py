@@ -152,7 +152,12 @@ class ReferenceModel:
         return g
 
     def rhs(self, t, X, U_held=None):
-        """dX/dt at time t [s]; U_held: the digital controller's pair voltages [V]."""
+        """dX/dt at time t [s]; U_held: the digital controller's pair voltages [V].
+
+        A continuous controller state that :attr:`held` marks as held at its bound has rate
+        zero; the unclamped rates are left in :attr:`raw_rate` (the switching between the
+        modes is :func:`simulate_reference`'s, at located events).
+        """
         nm, nxc = self.nm, self.nxc
         q, qd = X[:6], X[6:12]
         phi = X[12 : 12 + nm]
