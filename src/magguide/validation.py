@@ -654,7 +654,8 @@ def check_run_memory(
     n_rows: int,
     n_columns: int,
     what: str,
-    advice: str = "shorten the duration or lower simulation.output_rate",
+    advice: str = "shorten the duration or lower the output rate (--output-rate, "
+    "simulation.output_rate)",
     copies: int = RESULT_COPIES,
 ) -> None:
     """Refuse a run whose kept output rows would not fit in memory (:func:`check_memory`).
@@ -672,7 +673,7 @@ def check_run_memory(
     >>> check_run_memory(2 * 10**12, 97, "simulating 1e9 s")
     Traceback (most recent call last):
     ...
-    magguide.errors.ConfigError: simulating 1e9 s keeping 2e+12 output rows would need about 4.14 PiB of memory, ... is available: shorten the duration or lower simulation.output_rate
+    magguide.errors.ConfigError: simulating 1e9 s keeping 2e+12 output rows would need about 4.14 PiB of memory, ... is available: shorten the duration or lower the output rate (--output-rate, simulation.output_rate)
     """
     check_memory(
         rows_memory(n_rows, n_columns, copies), f"{what} keeping {n_rows:.4g} output rows", advice

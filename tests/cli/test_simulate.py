@@ -142,3 +142,24 @@ def test_bad_output_rate_is_one_line_exit_2(capsys, tmp_path, rate):
     assert code == 2
     assert "output_rate" in err and len(err.strip().splitlines()) == 1
     assert "Traceback" not in err and not out.exists()
+
+
+def test_travel_output_rate_below_the_comfort_filter_is_refused_up_front(
+    capsys, tmp_path, monkeypatch
+):
+    """A travel's comfort metrics filter with W_d (≥ 500 Hz): 100 Hz is refused before any
+    rails, design or run (it used to fail at the end of the simulation)."""
+    from magguide.ride import rails
+
+    def no_rails(*args, **kwargs):
+        raise AssertionError("rails were generated before the output rate was checked")
+
+    monkeypatch.setattr(rails.RailSet, "for_travel", no_rails)
+    out = tmp_path / "never"
+    code, _, err = run(
+        capsys, "simulate", "travel", "--speed", "0.14", "--height", "500",
+        "--output-rate", "100", "--out", str(out),
+    )  # fmt: skip
+    assert code == 2
+    assert "simulation.output_rate = 100 Hz" in err and "500" in err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()

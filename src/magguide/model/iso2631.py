@@ -53,6 +53,10 @@ def wd_magnitude(f: ArrayLike) -> np.ndarray:
     return np.abs(wd_response(f))
 
 
+WD_MIN_RATE = 500.0
+"""Lowest sample rate [Hz] of the digital W_d (its band limit is 100 Hz)."""
+
+
 def wd_sos(sample_rate: float) -> np.ndarray:
     """Digital W_d as second-order sections for ``sample_rate`` [Hz] (≥ 500 Hz).
 
@@ -60,7 +64,7 @@ def wd_sos(sample_rate: float) -> np.ndarray:
     ``ω → 2·fs·tan(ω/(2·fs))``, so each section's corners sit at the right frequency.
     """
     fs = float(sample_rate)
-    if not (math.isfinite(fs) and fs >= 500.0 * (1 - 1e-9)):
+    if not (math.isfinite(fs) and fs >= WD_MIN_RATE * (1 - 1e-9)):
         raise ConfigError(f"sample_rate = {sample_rate!r}: W_d needs at least 500 Hz")
     p = WD_PARAMETERS
 

@@ -629,6 +629,7 @@ def simulate_travel(
         raise ConfigError(f"settle = {settle!r}: must be >= 0 s")
     topo = default_topology(p.geometry)
     prof = profile if profile is not None else TravelProfile.from_params(p.travel)
+    check_travel_memory(p, prof, topo, rollers=False, settle=settle)  # before rails, designs
     rails = rails if rails is not None else RailSet.for_travel(p, prof, topo)
     if isinstance(controller, str):
         controller = magnetic_controller(p, topo, sensing, observer, loads, controller)
@@ -685,7 +686,10 @@ def simulate_travel(
         )
     # rows of the run: from its start to its end (the grid rounds the duration up)
     last = min(res.time.size, first + int(math.floor(prof.duration / row_dt + 1e-9)) + 1)
-    qdd = np.gradient(res.qd, res.time, axis=0)[first:last]
+    # q̈ of the kept rows only (with one neighbour each side: the same central differences
+    # as over the whole run, without a run-length temporary)
+    lo, hi = max(first - 1, 0), min(last + 1, res.time.size)
+    qdd = np.gradient(res.qd[lo:hi], res.time[lo:hi], axis=0)[first - lo : last - lo]
     run_res = _crop(res, first, last, settle, q0)
     point = passenger_point(p)
     acc = passenger_acceleration(qdd, point)
@@ -713,30 +717,47 @@ def simulate_travel(
     )
 
 
-def check_travel_memory(p: Params, prof: TravelProfile, topo: Topology) -> None:
-    """Refuse a run whose magnetic or roller-guide simulation would not fit in memory.
+def check_travel_memory(
+    p: Params,
+    prof: TravelProfile,
+    topo: Topology,
+    rollers: bool = True,
+    settle: float = SETTLE_TIME,
+) -> None:
+    """Refuse, before anything runs, a run whose output rate is too low for the comfort
+    metrics or whose magnetic (or, with ``rollers``, roller-guide) simulation would not fit
+    in memory.
 
     Raises
     ------
     ConfigError
-        One line with the estimate and what to change.
+        One line with the rate or the estimate and what to change.
     """
+    from ..model.iso2631 import WD_MIN_RATE
     from ..sim.layout import OutputLayout, StepGrid
     from ..validation import check_run_memory
     from .rollerguide import check_roller_memory
 
     T = 1.0 / p.controller.sample_rate
-    grid = StepGrid.build(
-        T, p.simulation.step, p.simulation.output_rate, SETTLE_TIME + prof.duration
-    )
+    sim = p.simulation
+    row_rate = 1.0 / StepGrid.row_interval(T, sim.step, sim.output_rate)
+    if row_rate < WD_MIN_RATE * (1 - 1e-9):
+        raise ConfigError(
+            f"simulation.output_rate = {sim.output_rate:g} Hz (--output-rate): a travel's "
+            f"comfort metrics need output samples at {WD_MIN_RATE:g} Hz or more (the W_d "
+            f"filter), allowed [{WD_MIN_RATE:g}, 1e6] Hz"
+        )
+    grid = StepGrid.build(T, sim.step, sim.output_rate, settle + prof.duration)
     width = OutputLayout(topo.n_actuators, topo.n_pairs).width
     check_run_memory(
         grid.n_rows,
         width,
         f"the run of {prof.height:g} m at {prof.peak_speed:g} m/s ({prof.duration:.4g} s)",
-        "shorten it (travel.height, travel.speed) or lower simulation.output_rate",
+        "shorten it (travel.height, travel.speed) or lower the output rate (--output-rate, "
+        "simulation.output_rate; 500 Hz at the least for a travel)",
     )
-    check_roller_memory(prof.duration, p.roller_guides.sample_rate)
+    if rollers:
+        check_roller_memory(prof.duration, p.roller_guides.sample_rate)
 
 
 def _crop(res, first: int, last: int, settle: float, q0: np.ndarray):
@@ -744,6 +765,8 @@ def _crop(res, first: int, last: int, settle: float, q0: np.ndarray):
 
     Events keep their (shifted) times: one that began during the standstill starts < 0.
     The per-step extremes (minimum gap, maximum current and voltage) cover the standstill too.
+    The poses and energies are shifted in place, in ``res``'s own arrays (``res`` is not
+    used for them afterwards): a 1-hour travel would otherwise copy 190 MB.
     """
     cut = {
         name: getattr(res, name)[first:last]
@@ -756,11 +779,15 @@ def _crop(res, first: int, last: int, settle: float, q0: np.ndarray):
         replace(e, start=e.start - settle, end=None if e.end is None else e.end - settle)
         for e in res.events
     )
+    q = res.q[first:last]
+    q += q0
+    energy = res.energy[first:last]
+    energy -= energy[0].copy()
     return replace(
         res,
         time=res.time[first:last] - settle,
-        q=res.q[first:last] + q0,
-        energy=res.energy[first:last] - res.energy[first],
+        q=q,
+        energy=energy,
         events=events,
         disturbance_start=0.0,
         **cut,

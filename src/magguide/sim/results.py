@@ -410,7 +410,8 @@ class Results:
         events = _events_from_transitions(raw.events, names, raw.grid.step)
         budget = info.get("power_budget")
         if budget is not None:
-            total = info.get("coil_resistance", 0.32) * np.sum(rows[:, L["current"]] ** 2, 1)
+            i = rows[:, L["current"]]
+            total = info.get("coil_resistance", 0.32) * np.einsum("ij,ij->i", i, i)  # no i²
             events = _with_budget_events(events, raw.time, total, float(budget))
         if raw.status != STATUS_OK:
             events = events + (
@@ -451,7 +452,8 @@ class Results:
     @property
     def copper_power(self) -> np.ndarray:
         """Total ohmic power Σ R·i² of all coils [W], shape (n,)."""
-        return np.sum(self.coil_power, axis=1)
+        i = self.currents
+        return self.coil_resistance * np.einsum("ij,ij->i", i, i)  # no (n, n_magnets) temporary
 
     @property
     def amplifier_power(self) -> np.ndarray:
@@ -469,17 +471,17 @@ class Results:
         duration = float(t[-1] - t[0]) if t.size > 1 else 0.0
         window = min(self.holding_window, duration)
         holding = _window_mean(t, coil, window)
-        p_mag = self.coil_power[k:]
         per = {}
-        for j, name in enumerate(self.magnet_names):
-            e_j = _cumulative(t, p_mag[:, j])
+        for j, name in enumerate(self.magnet_names):  # column by column: long runs
+            p_j = self.coil_resistance * self.currents[k:, j] ** 2
+            e_j = _cumulative(t, p_j)
             if self.step_max_current.size and k == 0:  # the largest current at any step
                 i_max = self.step_max_current[j]
             else:
                 i_max = np.max(np.abs(self.currents[k:, j]))
             per[name] = {
                 "holding": _window_mean(t, e_j, window),
-                "mean": float(e_j[-1] / duration) if duration > 0 else float(p_mag[0, j]),
+                "mean": float(e_j[-1] / duration) if duration > 0 else float(p_j[0]),
                 "peak": float(self.coil_resistance * i_max**2),
                 "energy": float(e_j[-1]),
             }
@@ -529,7 +531,11 @@ class Results:
             if self.step_min_gap.size
             else float(np.min(self.gaps))
         )
-        max_dev = float(np.max(np.abs(self.gap_deviation)))
+        # max |δ − δ0| from the extremes (no run-length temporary: long runs)
+        max_dev = max(
+            float(np.max(self.gaps)) - self.nominal_gap,
+            self.nominal_gap - float(np.min(self.gaps)),
+        )
         max_dev = max(max_dev, self.nominal_gap - min_gap)
         max_i = (
             float(np.max(self.step_max_current))
