@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import control as ct
 import numpy as np
@@ -211,10 +212,21 @@ def tension_stiffness(
     """
     p = as_params(params)
     topo = topology if topology is not None else default_topology(p.geometry)
-    f0 = linearize(p).F0
+    try:
+        unit = _unit_tension(topo)
+    except TypeError:  # a topology that cannot be hashed (array-valued actuators)
+        unit = _unit_tension.__wrapped__(topo)
+    return linearize(p).F0 * unit
+
+
+@lru_cache(maxsize=64)
+def _unit_tension(topology: Topology) -> np.ndarray:
+    """K_T per newton of bias force (geometry only; kept per topology: the Hessians cost
+    ~1.5 ms per magnet in numpy, 18 ms per sweep case before)."""
     K = np.zeros((6, 6))
-    for a in topo.actuators:
-        K += force_stiffness(f0 * np.asarray(a.direction, dtype=float), a.position, a.half)
+    for a in topology.actuators:
+        K += force_stiffness(np.asarray(a.direction, dtype=float), a.position, a.half)
+    K.setflags(write=False)
     return K
 
 
