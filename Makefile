@@ -30,8 +30,10 @@ demo: $(RUNTIME)
 	$(BIN)/magguide plot magnet -o $(OUT)/magnet.png
 	@echo "Figures of the paper's wall impact (Fig. 6: deviations.png; gaps, currents, voltages) and metrics.json are in $(OUT)/"
 
+# on both cores (pytest-xdist): the session start compiles the kernels once, the workers
+# load them from numba's cache
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
