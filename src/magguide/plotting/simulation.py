@@ -206,24 +206,21 @@ def plot_gaps(res: Results) -> Figure:
 def plot_currents(res: Results) -> Figure:
     """Coil current of every magnet [A], one panel per package, the current limit marked
     (axes fitted to the currents; a limit far outside them is listed as off scale)."""
-    lim = res.current_limit
-    label = f"current limit ±{lim:g} A"
-    return _per_package(
-        res, res.currents, 1.0, "A", "Coil currents", "current",
-        [(lim, "--", label), (-lim, "--", label)], autoscale=True,
-    )  # fmt: skip
+    return _limited(res, res.currents, res.current_limit, "A", "Coil currents", "current")
 
 
 def plot_voltages(res: Results) -> Figure:
     """Applied coil voltage of every magnet [V], one panel per package, the amplifier's
     voltage limit marked (axes fitted to the voltages; a limit far outside them is listed
     as off scale)."""
-    lim = res.voltage_limit
-    label = f"voltage limit ±{lim:g} V"
-    return _per_package(
-        res, res.voltages, 1.0, "V", "Coil voltages", "voltage",
-        [(lim, "--", label), (-lim, "--", label)], autoscale=True,
-    )  # fmt: skip
+    return _limited(res, res.voltages, res.voltage_limit, "V", "Coil voltages", "voltage")
+
+
+def _limited(res, values, lim: float, unit: str, what: str, quantity: str) -> Figure:
+    """One panel per package of a coil quantity with its ±limit marked, axes fitted to it."""
+    label = f"{quantity} limit ±{lim:g} {unit}"
+    marks = [(lim, "--", label), (-lim, "--", label)]
+    return _per_package(res, values, 1.0, unit, what, quantity, marks, autoscale=True)
 
 
 def plot_power(res: Results) -> Figure:
