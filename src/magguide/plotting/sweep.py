@@ -44,6 +44,13 @@ def _label(results: SweepResults, name: str) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
+def _axes_over(results: SweepResults, x: str):
+    """A 7 × 5 in figure, its axes and the varied key ``x`` in its display unit."""
+    fig = Figure(figsize=(7, 5))
+    xs, _ = _scaled(results, x)
+    return fig, fig.add_subplot(), xs
+
+
 def plot_metric_map(results: SweepResults, metric: str, x: str, y: str) -> Figure:
     """``metric`` over the varied keys ``x`` and ``y``.
 
@@ -65,9 +72,7 @@ def plot_metric_map(results: SweepResults, metric: str, x: str, y: str) -> Figur
     """
     from ..sweep.report import badness
 
-    fig = Figure(figsize=(7, 5))
-    ax = fig.add_subplot()
-    xs, _ = _scaled(results, x)
+    fig, ax, xs = _axes_over(results, x)
     ys, _ = _scaled(results, y)
     values, unit = _scaled(results, metric)
     failed = ~results.ok()
@@ -261,9 +266,7 @@ def plot_stable_region(results: SweepResults, x: str, y: str | None = None) -> F
     -------
     matplotlib.figure.Figure
     """
-    fig = Figure(figsize=(7, 5))
-    ax = fig.add_subplot()
-    xs, _ = _scaled(results, x)
+    fig, ax, xs = _axes_over(results, x)
     ok = results.ok()
     reasons = results.array("reason")
     if y is None:
