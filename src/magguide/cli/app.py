@@ -84,6 +84,14 @@ plot_app = typer.Typer(
 )
 app.add_typer(plot_app, name="plot")
 
+
+def command_group(name: str, help: str) -> typer.Typer:
+    """A group of subcommands, ``magguide <name> …``; called without one it shows its help."""
+    group = typer.Typer(help=help, no_args_is_help=True)
+    app.add_typer(group, name=name)
+    return group
+
+
 PIPED_WIDTH = 10_000
 """Line width when the output is not a terminal: wide enough never to cut a table cell."""
 

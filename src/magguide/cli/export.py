@@ -11,17 +11,14 @@ from ..errors import DesignError
 from .app import (
     ConfigOption,
     JsonOption,
-    app,
+    command_group,
     console,
     params_from_option,
     print_json,
     print_table,
 )
 
-export_app = typer.Typer(
-    help="Export the digital controller for a test bench (C99).", no_args_is_help=True
-)
-app.add_typer(export_app, name="export")
+export_app = command_group("export", "Export the digital controller for a test bench (C99).")
 
 
 def write_text_atomic(path: Path, text: str) -> None:

@@ -10,7 +10,7 @@ import typer
 from .app import (
     ConfigOption,
     JsonOption,
-    app,
+    command_group,
     console,
     err_console,
     params_from_option,
@@ -19,10 +19,9 @@ from .app import (
 )
 from .export import write_text_atomic
 
-identify_app = typer.Typer(
-    help="Fit model parameters to measurements (nonlinear least squares).", no_args_is_help=True
+identify_app = command_group(
+    "identify", "Fit model parameters to measurements (nonlinear least squares)."
 )
-app.add_typer(identify_app, name="identify")
 
 DataArgument = Annotated[Path, typer.Argument(help="CSV file of the measurements.")]
 TomlOutOption = Annotated[
