@@ -525,6 +525,25 @@ def check_number(
     return v
 
 
+def check_choice(value: Any, name: str, allowed: Sequence[str]) -> None:
+    """Refuse a value outside its fixed choices with one :class:`ConfigError` line.
+
+    Raises
+    ------
+    ConfigError
+        ``value`` is not one of ``allowed``.
+
+    Examples
+    --------
+    >>> check_choice("oracle", "--observer", ("kalman", "luenberger"))
+    Traceback (most recent call last):
+    ...
+    magguide.errors.ConfigError: --observer 'oracle': must be one of kalman, luenberger
+    """
+    if value not in allowed:
+        raise ConfigError(f"{name} {value!r}: must be one of {', '.join(allowed)}")
+
+
 # -- points on the car ---------------------------------------------------------------------------
 
 
