@@ -11,11 +11,11 @@ import typer
 
 from ..conventions import OBSERVER_KINDS
 from ..errors import ConfigError
+from ..validation import check_choice
 from .app import (
     ConfigOption,
     JsonOption,
     OutputRateOption,
-    RunProgress,
     ZeroPowerOption,
     app,
     atomic_directory,
@@ -29,7 +29,7 @@ from .app import (
     to_jsonable,
 )
 from .output import OUTPUT_FILES as RUN_FILES
-from .output import print_summary, write_results
+from .output import print_summary, print_warning, progress_bar, write_outputs_to, write_results
 
 if TYPE_CHECKING:
     from ..ride.compare import RideComparison
@@ -193,8 +193,8 @@ def comfort_command(
     "max_peak_to_peak_y_mg", "min_gap", "coil_power", "ratio_to_rollers", ...}],
     "default_weight"}; --out writes tradeoff.json and tradeoff.png.
     """
-    if observer is not None and observer not in KINDS:
-        raise ConfigError(f"--observer {observer!r}: must be one of {', '.join(KINDS)}")
+    if observer is not None:
+        check_choice(observer, "--observer", KINDS)
     if out is not None:
         check_output_folder(out, OUTPUT_FILES)
     chosen = parse_controllers(controller)
@@ -216,8 +216,7 @@ def comfort_command(
     if tradeoff:
         tradeoff_command(params, sweep, out, json, note)
         return
-    progress = RunProgress("comfort")
-    try:
+    with progress_bar("comfort") as progress:
         comparison = compare_ride(
             params,
             observer=observer,
@@ -225,14 +224,7 @@ def comfort_command(
             run_progress=lambda k, n, t, d: progress(t, d, case=k, n_cases=n),
             controllers=chosen,
         )
-    finally:
-        progress.close()
-    written: list[Path] = []
-    if out is not None:
-        try:
-            written = write_outputs(comparison, out)
-        except OSError as exc:
-            raise ConfigError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
+    written = write_outputs_to(out, lambda folder: write_outputs(comparison, folder))
     if json:
         print_json(comparison.to_dict())
     else:
@@ -241,11 +233,7 @@ def comfort_command(
             console.print(f"wrote {path}", highlight=False)
     unfinished = [c for c in comparison.cases if not c.completed]
     for c in unfinished:
-        err_console.print(
-            f"warning: {c.label}: the run stopped early: {c.stop_reason}",
-            markup=False,
-            highlight=False,
-        )
+        print_warning(f"{c.label}: the run stopped early: {c.stop_reason}")
     if unfinished:
         raise SystemExit(1)  # the outputs are written; a run did not complete
 
@@ -260,18 +248,17 @@ def tradeoff_command(params, weights, out: Path | None, json: bool, note) -> Non
 
     result = comfort_tradeoff(params, weights, progress=note)
     data = result.to_dict()
-    written: list[Path] = []
-    if out is not None:
+
+    def write(folder: Path) -> list[Path]:
         from ..plotting.magnet import save_figure
 
-        try:
-            with atomic_directory(out) as tmp:
-                text = jsonlib.dumps(to_jsonable(data), indent=2)
-                (tmp / "tradeoff.json").write_text(text + "\n")
-                save_figure(result.plot(), tmp / "tradeoff.png")
-        except OSError as exc:
-            raise ConfigError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
-        written = [out / name for name in TRADEOFF_FILES]
+        with atomic_directory(folder) as tmp:
+            text = jsonlib.dumps(to_jsonable(data), indent=2)
+            (tmp / "tradeoff.json").write_text(text + "\n")
+            save_figure(result.plot(), tmp / "tradeoff.png")
+        return [folder / name for name in TRADEOFF_FILES]
+
+    written = write_outputs_to(out, write)
     if json:
         print_json(data)
         return
@@ -354,29 +341,20 @@ def simulate_travel_command(
             f"--duration: the {TRAVEL} scenario lasts its run (set --height and --speed)"
         )
     sensing = sensing if sensing is not None else "ideal"
-    if sensing not in SENSING:
-        raise ConfigError(f"--sensing {sensing!r}: must be one of {', '.join(SENSING)}")
-    if observer is not None and observer not in KINDS:
-        raise ConfigError(f"--observer {observer!r}: must be one of {', '.join(KINDS)}")
+    check_choice(sensing, "--sensing", SENSING)
+    if observer is not None:
+        check_choice(observer, "--observer", KINDS)
     from ..ride.compare import travel_params
 
     if out is not None:
         check_output_folder(out, RUN_FILES)
     p = travel_params(params, speed=speed, height=height, seed=seed)
-    progress = RunProgress("simulating")
-    try:
+    with progress_bar("simulating") as progress:
         run = simulate_travel(
             p, sensing=sensing, noise=noise, observer=observer, progress=progress
         )
-    finally:
-        progress.close()
     res = run.results
-    written = []
-    if out is not None:
-        try:
-            written = write_results(res, out)
-        except OSError as exc:
-            raise ConfigError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
+    written = write_outputs_to(out, lambda folder: write_results(res, folder))
     if json:
         print_json({**jsonlib.loads(res.metrics_json()), "comfort": run.case_dict()})
     else:
@@ -385,9 +363,7 @@ def simulate_travel_command(
         for path in written:
             console.print(f"wrote {path}", highlight=False, soft_wrap=True, markup=False)
     if not run.completed:
-        err_console.print(
-            f"warning: the run stopped early: {run.stop_reason}", markup=False, highlight=False
-        )
+        print_warning(f"the run stopped early: {run.stop_reason}")
         raise SystemExit(1)  # the outputs are written; the run did not complete
 
 

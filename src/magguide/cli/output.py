@@ -1,18 +1,47 @@
-"""What the commands that run simulations share: the summary tables and the output folder
-of one run (the progress bar is :class:`magguide.cli.app.RunProgress`)."""
+"""What the commands that run simulations share: the summary tables, the output folder of
+one run, the progress bar around a run (:class:`magguide.cli.app.RunProgress`)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..conventions import COORDINATE_UNITS, COORDINATES
-from .app import atomic_directory, print_table
+from ..errors import ConfigError
+from .app import RunProgress, atomic_directory, err_console, print_table
 
 FIGURE_FILES = ("deviations.png", "gaps.png", "currents.png", "voltages.png")
 """Figures written by ``--out``."""
 
 OUTPUT_FILES = ("timeseries.csv", "metrics.json", *FIGURE_FILES)
 """Everything ``--out`` writes (a folder holding only these may be replaced)."""
+
+
+@contextmanager
+def progress_bar(label: str) -> Iterator[RunProgress]:
+    """A :class:`RunProgress` for the block, removed when it ends (also on an error)."""
+    progress = RunProgress(label)
+    try:
+        yield progress
+    finally:
+        progress.close()
+
+
+def write_outputs_to(out: Path | None, write: Callable[[Path], list[Path]]) -> list[Path]:
+    """The files ``write(out)`` wrote (none when ``out`` is None); an I/O error becomes one
+    :class:`ConfigError` line naming ``--out``."""
+    if out is None:
+        return []
+    try:
+        return write(out)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
+
+
+def print_warning(message: str) -> None:
+    """``warning: <message>`` on stderr, as plain text (no markup, no highlighting)."""
+    err_console.print(f"warning: {message}", markup=False, highlight=False)
 
 
 def write_results(res, out: Path) -> list[Path]:

@@ -8,24 +8,28 @@ from typing import Annotated
 
 import typer
 
-from ..errors import ConfigError
-from ..validation import check_number
+from ..validation import check_choice, check_number
 from .app import (
     ConfigOption,
     JsonOption,
     OutputRateOption,
-    RunProgress,
     ZeroPowerOption,
     app,
     check_output_folder,
     choices,
     console,
-    err_console,
     params_from_option,
     print_json,
 )
 from .comfort import TRAVEL, check_travel_options, simulate_travel_command
-from .output import OUTPUT_FILES, print_summary, write_results
+from .output import (
+    OUTPUT_FILES,
+    print_summary,
+    print_warning,
+    progress_bar,
+    write_outputs_to,
+    write_results,
+)
 
 ControllerOption = Annotated[
     str,
@@ -124,27 +128,18 @@ def simulate_command(
     from ..sim.simulation import CONTROLLERS
     from ..sim.simulation import simulate as run_simulation
 
-    if controller not in CONTROLLERS:
-        raise ConfigError(f"--controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
+    check_choice(controller, "--controller", CONTROLLERS)
     if duration is not None:
         check_number(duration, "--duration", gt=0, le=1e6, unit="s")
     if out is not None:
         check_output_folder(out, OUTPUT_FILES)
     params = params_from_option(config, zero_power, output_rate)
-    progress = RunProgress("simulating")
-    try:
+    with progress_bar("simulating") as progress:
         res = run_simulation(
             scenario, params=params, controller=controller, duration=duration, progress=progress
         )
-    finally:
-        progress.close()
     metrics = res.metrics()
-    written = []
-    if out is not None:
-        try:
-            written = write_results(res, out)
-        except OSError as exc:
-            raise ConfigError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
+    written = write_outputs_to(out, lambda folder: write_results(res, folder))
     if json:
         print_json(jsonlib.loads(res.metrics_json()))
     else:
@@ -152,9 +147,5 @@ def simulate_command(
         for path in written:
             console.print(f"wrote {path}", highlight=False, soft_wrap=True, markup=False)
     if not res.completed:
-        err_console.print(
-            f"warning: the run stopped at t = {res.events[-1].start:g} s: {res.stop_reason}",
-            markup=False,
-            highlight=False,
-        )
+        print_warning(f"the run stopped at t = {res.events[-1].start:g} s: {res.stop_reason}")
         raise SystemExit(1)  # the outputs are written; the run did not complete
