@@ -101,28 +101,18 @@ def simulate_command(
     travel options; the other scenarios refuse them.
     """
 
-    check_travel_options(
-        scenario,
-        speed=speed,
-        height=height,
-        seed=seed,
-        sensing=sensing,
-        noise=noise,
-        observer=observer,
+    travel = dict(
+        speed=speed, height=height, seed=seed, sensing=sensing, noise=noise, observer=observer
     )
+    check_travel_options(scenario, **travel)
     if scenario == TRAVEL:
         simulate_travel_command(
             params_from_option(config, zero_power, output_rate),
             controller=controller,
             duration=duration,
-            speed=speed,
-            height=height,
-            seed=seed,
-            sensing=sensing,
-            noise=noise,
-            observer=observer,
             out=out,
             json=json,
+            **travel,
         )
         return
     from ..sim.simulation import CONTROLLERS
