@@ -425,6 +425,31 @@ def read_text(path: str | Path, what: str = "file") -> str:
         ) from None
 
 
+def read_csv_text(path: Path, error: type[Exception], what: str | None = None) -> str:
+    """The text of a CSV file; a missing or unreadable one is one ``error`` line:
+    ``<path>: <what> not found`` or ``<path>: cannot read <what>: <reason>`` (``what``
+    default: ``file`` and nothing).
+
+    Raises
+    ------
+    error
+        The file is missing, cannot be read or is not text.
+
+    Examples
+    --------
+    >>> read_csv_text(Path("nowhere.csv"), ConfigError, "rail profile file")
+    Traceback (most recent call last):
+    ...
+    magguide.errors.ConfigError: nowhere.csv: rail profile file not found
+    """
+    try:
+        return path.read_text()
+    except FileNotFoundError:
+        raise error(f"{path}: {what or 'file'} not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot read{' ' + what if what else ''}: {exc}") from None
+
+
 def read_toml(path: str | Path, what: str = "configuration file") -> dict[str, Any]:
     """Read a TOML file; I/O, encoding and syntax errors become one :class:`ConfigError` line.
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
+from ..validation import read_csv_text
 
 _HEADER = re.compile(r"^\s*([A-Za-z_][\w ]*?)\s*(?:\[([^\]]*)\])?\s*$")
 
@@ -84,12 +85,7 @@ def read_columns(
     p = Path(path)
     opt = dict(optional or {})
     wanted = {**required, **opt}
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise DataError(f"{p}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{p}: cannot read: {exc}") from None
+    text = read_csv_text(p, DataError)
     rows = [
         (n, row)
         for n, row in enumerate(csv.reader(text.splitlines()), start=1)

@@ -88,6 +88,7 @@ from ..errors import ConfigError
 from ..model.faces import FACES, RAIL_SIDES, FaceMap, face_map  # noqa: F401 (re-exported)
 from ..model.topology import Topology
 from ..params import Params, RailParams
+from ..validation import read_csv_text
 from .travel import TravelProfile
 
 CSV_COLUMNS: tuple[str, ...] = ("pos_xp", "pos_xn", "pos_tip", "neg_xp", "neg_xn", "neg_tip")
@@ -402,12 +403,7 @@ def read_rail_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         is not a finite number, or heights that do not strictly increase.
     """
     p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: rail profile file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: cannot read rail profile file: {exc}") from None
+    text = read_csv_text(p, ConfigError, "rail profile file")
     rows = [
         (i + 1, r)
         for i, r in enumerate(csv.reader(text.splitlines()))
