@@ -32,3 +32,17 @@ def params():
 @pytest.fixture(scope="session")
 def topology(params):
     return default_topology(params.geometry)
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run ``magguide`` in this process: ``cli(*args)`` gives (exit code, stdout, stderr);
+    the arguments may be paths or numbers (passed as text)."""
+    from magguide.cli import main
+
+    def run(*args):
+        code = main([str(a) for a in args])
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run

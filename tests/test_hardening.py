@@ -13,21 +13,14 @@ import numpy as np
 import pytest
 
 import magguide
-from magguide.cli import main
 from magguide.errors import ArgumentTypeError, ConfigError, DesignError
 from magguide.params import load_params, params_from_dict
 from magguide.sim.scenarios import ForceSpec, LoadSpec, Scenario, load_scenario
 
 
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def refused(capsys, *args, expect: str = "") -> str:
+def refused(cli, *args, expect: str = "") -> str:
     """Exit code 2, one line on stderr starting with 'error:', no traceback."""
-    code, _, err = run(capsys, *args)
+    code, _, err = cli(*args)
     lines = err.strip().splitlines()
     assert code == 2, err
     assert len(lines) == 1 and lines[0].startswith("error: "), err
@@ -56,11 +49,11 @@ def unreadable(tmp_path):
     return paths
 
 
-def test_class01_unreadable_config_and_scenario_files(capsys, unreadable):
+def test_class01_unreadable_config_and_scenario_files(cli, unreadable):
     for kind, path in unreadable.items():
-        line = refused(capsys, "params", "--config", path)
+        line = refused(cli, "params", "--config", path)
         assert str(path) in line, kind
-        refused(capsys, "simulate", path, "--duration", "0.01")
+        refused(cli, "simulate", path, "--duration", "0.01")
         with pytest.raises(ConfigError):
             load_params(path)
         with pytest.raises(ConfigError):
@@ -88,7 +81,7 @@ def test_class01_permission_and_other_io_errors_are_one_line(monkeypatch, tmp_pa
         monkeypatch.undo()
 
 
-def test_class01_unreadable_force_tables(capsys, tmp_path):
+def test_class01_unreadable_force_tables(cli, tmp_path):
     (tmp_path / "binary.csv").write_bytes(b"\x00\xff\xfe" * 50)
     (tmp_path / "dir.csv").mkdir()
     for table, expect in (("binary.csv", "UTF-8"), ("dir.csv", "folder"), ("", "path")):
@@ -97,7 +90,7 @@ def test_class01_unreadable_force_tables(capsys, tmp_path):
             f'[scenario]\n[[scenario.force]]\nprofile = "table"\ntable = "{table}"\n'
             "point = [0, 0, 0]\ndirection = [1, 0, 0]\n"
         )
-        refused(capsys, "simulate", case, expect=expect)
+        refused(cli, "simulate", case, expect=expect)
 
 
 # -- 2: NaN, inf and bool ----------------------------------------------------------------------
@@ -132,12 +125,12 @@ def test_class02_a_bool_option_still_takes_a_bool():
     )
 
 
-def test_class02_cli_numbers_are_finite(capsys):
-    refused(capsys, "design", "--load", "630,nan,0", expect="finite")
-    refused(capsys, "design", "--load", "630,inf,0,0", expect="finite")
-    refused(capsys, "design", "--sample-rate", "nan")
-    refused(capsys, "simulate", "wall-impact", "--duration", "inf", expect="--duration")
-    refused(capsys, "comfort", "--speed", "nan", expect="travel.speed")
+def test_class02_cli_numbers_are_finite(cli):
+    refused(cli, "design", "--load", "630,nan,0", expect="finite")
+    refused(cli, "design", "--load", "630,inf,0,0", expect="finite")
+    refused(cli, "design", "--sample-rate", "nan")
+    refused(cli, "simulate", "wall-impact", "--duration", "inf", expect="--duration")
+    refused(cli, "comfort", "--speed", "nan", expect="travel.speed")
     with pytest.raises(ConfigError, match="finite"):
         magguide.Load(math.inf, (0.0, 0.0, 0.0))
 
@@ -169,10 +162,10 @@ def test_class02_cli_numbers_are_finite(capsys):
         ),
     ],
 )
-def test_class03_scenario_values_are_refused_naming_the_field(capsys, tmp_path, entry, expect):
+def test_class03_scenario_values_are_refused_naming_the_field(cli, tmp_path, entry, expect):
     path = tmp_path / "case.toml"
     path.write_text(f"[scenario]\n{entry}\n")
-    refused(capsys, "simulate", path, "--duration", "0.01", expect=expect)
+    refused(cli, "simulate", path, "--duration", "0.01", expect=expect)
 
 
 def test_class03_the_car_geometry_decides_what_is_outside(params):
@@ -188,10 +181,10 @@ def test_class03_the_car_geometry_decides_what_is_outside(params):
 # -- 4: duration and memory -----------------------------------------------------------------
 
 
-def test_class04_runs_that_cannot_fit_in_memory_are_refused_before_allocating(capsys):
-    line = refused(capsys, "simulate", "wall-impact", "--duration", "1e5", expect="memory")
+def test_class04_runs_that_cannot_fit_in_memory_are_refused_before_allocating(cli):
+    line = refused(cli, "simulate", "wall-impact", "--duration", "1e5", expect="memory")
     assert "output rows" in line and "simulation.output_rate" in line
-    line = refused(capsys, "comfort", "--speed", "0.01", "--height", "500", expect="memory")
+    line = refused(cli, "comfort", "--speed", "0.01", "--height", "500", expect="memory")
     assert "travel.height" in line
 
 
@@ -220,25 +213,23 @@ def test_class04_long_runs_warn_with_the_estimated_computing_time():
 # -- 5: never lose a user's file; the umask ---------------------------------------------------
 
 
-def test_class05_out_never_replaces_a_users_file_or_folder(capsys, tmp_path):
+def test_class05_out_never_replaces_a_users_file_or_folder(cli, tmp_path):
     precious = tmp_path / "precious.txt"
     precious.write_text("keep me")
-    refused(capsys, "simulate", "wall-impact", "--duration", "0.01", "--out", precious)
+    refused(cli, "simulate", "wall-impact", "--duration", "0.01", "--out", precious)
     assert precious.read_text() == "keep me"
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "thesis.tex").write_text("keep me too")
-    refused(capsys, "simulate", "wall-impact", "--duration", "0.01", "--out", mine)
-    refused(capsys, "comfort", "--height", "5", "--out", mine, expect="did not write")
+    refused(cli, "simulate", "wall-impact", "--duration", "0.01", "--out", mine)
+    refused(cli, "comfort", "--height", "5", "--out", mine, expect="did not write")
     assert (mine / "thesis.tex").read_text() == "keep me too"
 
 
-def test_class05_output_folders_follow_the_umask(capsys, tmp_path):
+def test_class05_output_folders_follow_the_umask(cli, tmp_path):
     old = os.umask(0o022)
     try:
-        code, _, _ = run(
-            capsys, "simulate", "wall-impact", "--duration", "0.01", "--out", tmp_path / "o"
-        )
+        code, _, _ = cli("simulate", "wall-impact", "--duration", "0.01", "--out", tmp_path / "o")
     finally:
         os.umask(old)
     assert code == 0
@@ -248,15 +239,15 @@ def test_class05_output_folders_follow_the_umask(capsys, tmp_path):
 # -- 6: figure outputs ------------------------------------------------------------------------
 
 
-def test_class06_plot_outputs_that_cannot_be_written(capsys, tmp_path):
+def test_class06_plot_outputs_that_cannot_be_written(cli, tmp_path):
     folder = tmp_path / "d.png"
     folder.mkdir()
-    refused(capsys, "plot", "magnet", "-o", folder, expect="folder")
+    refused(cli, "plot", "magnet", "-o", folder, expect="folder")
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    refused(capsys, "plot", "magnet", "-o", blocker / "x.png", expect="is a file")
-    refused(capsys, "plot", "poles", "-o", "/proc/magguide/x.png")
-    refused(capsys, "plot", "bode", "-o", tmp_path / "x.gif", expect="suffix")
+    refused(cli, "plot", "magnet", "-o", blocker / "x.png", expect="is a file")
+    refused(cli, "plot", "poles", "-o", "/proc/magguide/x.png")
+    refused(cli, "plot", "bode", "-o", tmp_path / "x.gif", expect="suffix")
 
 
 # -- 11: the Python API checks its argument types ----------------------------------------------
@@ -289,42 +280,42 @@ def test_class11_wrong_argument_types_raise_magguide_errors(call, kwargs):
 # -- 12: messages ------------------------------------------------------------------------------
 
 
-def test_class12_too_low_a_sample_rate_says_what_rate_the_design_needs(capsys):
-    line = refused(capsys, "design", "--sample-rate", "1", expect="too low")
+def test_class12_too_low_a_sample_rate_says_what_rate_the_design_needs(cli):
+    line = refused(cli, "design", "--sample-rate", "1", expect="too low")
     assert "needs at least 39.2 Hz" in line and "requested" not in line
     with pytest.raises(DesignError, match="needs at least"):
         magguide.design_controller(sample_rate=30.0, method="lqr")
     assert magguide.design_controller(sample_rate=40.0).sample_rate == 40.0
 
 
-def test_class12_no_type_paths_and_capped_echo(capsys, tmp_path):
+def test_class12_no_type_paths_and_capped_echo(cli, tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[car]\ninertia = [1.0, 2.0]\n")
-    line = refused(capsys, "params", "--config", cfg, expect="car.inertia")
+    line = refused(cli, "params", "--config", cfg, expect="car.inertia")
     assert "tuple[" not in line and "too few values" in line
     cfg.write_text("[car]\ninertia = [" + ", ".join(["1.0"] * 200_000) + "]\n")
-    line = refused(capsys, "params", "--config", cfg, expect="car.inertia")
+    line = refused(cli, "params", "--config", cfg, expect="car.inertia")
     assert len(line) < 400 and "200000 items" in line and "at most 100000" in line
     with pytest.raises(ConfigError) as info:  # the issue's 10⁶ values: a 5-MB line before
         params_from_dict({"car": {"inertia": [1.0] * 10**6}})
     assert len(str(info.value)) < 400 and "1000000 items" in str(info.value)
 
 
-def test_class12_usage_errors_take_one_line(capsys):
-    refused(capsys, "design", "--no-such-flag", expect="--help")
-    refused(capsys, "no-such-command")
-    refused(capsys, "simulate")
-    refused(capsys, "design", "--sample-rate", "abc")
+def test_class12_usage_errors_take_one_line(cli):
+    refused(cli, "design", "--no-such-flag", expect="--help")
+    refused(cli, "no-such-command")
+    refused(cli, "simulate")
+    refused(cli, "design", "--sample-rate", "abc")
 
 
-def test_accepted_edge_values_run_with_finite_results(capsys, tmp_path):
+def test_accepted_edge_values_run_with_finite_results(cli, tmp_path):
     """At the edge of the allowed ranges the run is accepted and its numbers are finite."""
     case = tmp_path / "edge.toml"
     case.write_text(
         "[scenario]\nduration = 0.05\n[[scenario.force]]\nmagnitude = 1e6\nprofile = 'step'\n"
         "point = [0.7, 0.65, 1.4]\ndirection = [1, 1, 0]\n"
     )
-    code, out, err = run(capsys, "simulate", case, "--json")
+    code, out, err = cli("simulate", case, "--json")
     assert code in (0, 1) and "Traceback" not in err  # 1: stopped (a gap closed), outputs kept
     import json
 

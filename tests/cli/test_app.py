@@ -13,7 +13,6 @@ import pytest
 from rich.console import Console
 
 import magguide
-from magguide.cli import main
 from magguide.cli.app import RunProgress
 
 COMMANDS = [
@@ -34,32 +33,26 @@ COMMANDS = [
 ]
 
 
-def run(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def help_text(capsys, *command: str) -> str:
+def help_text(cli, *command: str) -> str:
     """The help of ``command`` with the box drawing removed and whitespace collapsed, so
     that phrases wrapped over lines of the option table read as one."""
-    code, out, _ = run(capsys, *command, "--help")
+    code, out, _ = cli(*command, "--help")
     assert code == 0
     return " ".join(re.sub(r"[│╭╮╰╯─]", " ", out).split())
 
 
-def test_params_table_keeps_the_units(capsys):
-    code, out, _ = run(capsys, "params")
+def test_params_table_keeps_the_units(cli):
+    code, out, _ = cli("params")
     assert code == 0
     assert "meaning [unit]" in out
     for unit in ("[kg]", "[m]", "[m²]", "[Ω]", "[kg·m²]"):
         assert unit in out, unit
 
 
-def test_design_table_keeps_units_and_every_digit_when_piped(capsys):
+def test_design_table_keeps_units_and_every_digit_when_piped(cli):
     from magguide.control.design import design_controller
 
-    code, out, _ = run(capsys, "design")
+    code, out, _ = cli("design")
     assert code == 0
     assert "[rad/s]" in out and "k_q [V/m]" in out
     assert not re.search(r"\w…", out)  # no cell cut to a terminal width ("0.26 … ∞" is a range)
@@ -79,15 +72,15 @@ def test_design_table_keeps_units_and_every_digit_when_piped(capsys):
         (["plot", "bode"], ["<paper|lqr|poles|comfort>"]),
     ],
 )
-def test_help_shows_units_and_choices(capsys, command, phrases):
-    text = help_text(capsys, *command)
+def test_help_shows_units_and_choices(cli, command, phrases):
+    text = help_text(cli, *command)
     for phrase in phrases:
         assert phrase in text, phrase
 
 
 @pytest.mark.parametrize("command", COMMANDS, ids=lambda c: " ".join(c) or "magguide")
-def test_help_has_no_bool_metavar_no_rst_and_no_bare_str_choices(capsys, command):
-    text = help_text(capsys, *command)
+def test_help_has_no_bool_metavar_no_rst_and_no_bare_str_choices(cli, command):
+    text = help_text(cli, *command)
     assert "<bool>" not in text
     assert "``" not in text and ":func:" not in text and ":mod:" not in text
     assert "--help Show this message and exit." in text  # flags: no type column
@@ -121,16 +114,16 @@ def test_choice_metavars_match_the_library():
         assert text == "<" + "|".join(library[name]) + ">", name
 
 
-def test_version(capsys):
-    code, out, _ = run(capsys, "--version")
+def test_version(cli):
+    code, out, _ = cli("--version")
     assert code == 0
     assert out.strip() == f"magguide {magguide.__version__}"
     assert magguide.__version__ == version("magguide")
 
 
 @pytest.mark.parametrize("group", [[], ["plot"]], ids=["magguide", "plot"])
-def test_a_group_without_command_prints_help_and_exits_0(capsys, group):
-    code, out, _ = run(capsys, *group)
+def test_a_group_without_command_prints_help_and_exits_0(cli, group):
+    code, out, _ = cli(*group)
     assert code == 0
     assert f"Usage: magguide {' '.join(group)}".strip() in out and "Commands" in out
 
@@ -148,11 +141,11 @@ def _complete(words: str) -> list[str]:
     return proc.stdout.split()
 
 
-def test_shell_completion_of_commands_and_choices(capsys):
+def test_shell_completion_of_commands_and_choices(cli):
     assert _complete("magguide sim") == ["simulate"]
     assert _complete("magguide design --method l") == ["lqr"]
     assert "--controller" in _complete("magguide simulate wall-impact --contr")
-    text = help_text(capsys)
+    text = help_text(cli)
     assert "--install-completion" in text and "--show-completion" in text
 
 
@@ -209,14 +202,14 @@ def test_compare_ride_reports_each_case_with_its_label():
         assert all(b[0] >= a[0] for a, b in zip(times, times[1:], strict=False))
 
 
-def test_pairs_are_numbered_1_to_6_as_in_the_paper(capsys):
+def test_pairs_are_numbered_1_to_6_as_in_the_paper(cli):
     import json
 
-    code, out, _ = run(capsys, "topology", "--json")
+    code, out, _ = cli("topology", "--json")
     assert code == 0
     pairs = [a["pair"] for a in json.loads(out)["actuators"]]
     assert sorted(set(pairs)) == [1, 2, 3, 4, 5, 6]
-    code, out, _ = run(capsys, "topology")
+    code, out, _ = cli("topology")
     rows = [line.split("│") for line in out.splitlines() if "P1+x" in line or "P4-x" in line]
     assert [r[3].strip() for r in rows] == ["1", "4"]  # the x pairs of P1 and P4
 
@@ -245,8 +238,8 @@ def test_which_commands_take_config():
     assert set(_commands()) - taking == {"sweep", "sweep-report"}
 
 
-def test_simulate_table_keeps_the_seconds(capsys):
-    code, out, _ = run(capsys, "simulate", "wall-impact", "--duration", "0.3")
+def test_simulate_table_keeps_the_seconds(cli):
+    code, out, _ = cli("simulate", "wall-impact", "--duration", "0.3")
     assert code == 0
     assert "t_peak [s] (in the run)" in out and "settling [s] (from t = 0.1 s)" in out
     assert "max |current|" in out and " A " in out

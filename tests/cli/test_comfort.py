@@ -15,12 +15,6 @@ WINDOW_KEYS = {"start", "end", "x", "y"}
 AXIS_KEYS = {"a95_mg", "max_peak_to_peak_mg", "rms_mg", "max_jerk", "n_peak_to_peak"}
 
 
-def run(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 @pytest.fixture(scope="module")
 def json_and_out(tmp_path_factory):
     """One JSON run with --out, shared by the tests below (captured by hand: module scope)."""
@@ -86,8 +80,8 @@ def test_out_folder_has_the_json_and_figures(json_and_out):
         assert p.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_table_output(capsys):
-    code, out, _ = run(capsys, "comfort", *SHORT)
+def test_table_output(cli):
+    code, out, _ = cli("comfort", *SHORT)
     assert code == 0
     assert "Ride comfort in mg, constant speed" in out and "whole run" in out
     # the cases' one name (TravelRun.label), as in the figures and the JSON
@@ -109,35 +103,35 @@ def test_table_output(capsys):
         (["--observer", "oracle"], "--observer"),
     ],
 )
-def test_bad_input_is_one_line_exit_2_and_writes_nothing(capsys, tmp_path, args, message):
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(cli, tmp_path, args, message):
     out_dir = tmp_path / "never"
-    code, out, err = run(capsys, "comfort", *args, "--out", str(out_dir))
+    code, out, err = cli("comfort", *args, "--out", str(out_dir))
     assert code == 2
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     assert out == "" and not out_dir.exists()
 
 
-def test_out_that_is_a_file_is_refused(capsys, tmp_path):
+def test_out_that_is_a_file_is_refused(cli, tmp_path):
     f = tmp_path / "file.txt"
     f.write_text("keep")
-    code, _, err = run(capsys, "comfort", *SHORT, "--out", str(f))
+    code, _, err = cli("comfort", *SHORT, "--out", str(f))
     assert code == 2 and "not a folder" in err
     assert f.read_text() == "keep"
 
 
-def test_bad_config_key(capsys, tmp_path):
+def test_bad_config_key(cli, tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text("[observer]\nkind = 'particle'\n")
-    code, _, err = run(capsys, "comfort", "--config", str(cfg))
+    code, _, err = cli("comfort", "--config", str(cfg))
     assert code == 2 and "observer.kind" in err
 
 
-def test_a_run_that_stops_early_still_reports_and_exits_1(capsys, tmp_path):
+def test_a_run_that_stops_early_still_reports_and_exits_1(cli, tmp_path):
     """Joint steps of 3 mm, tolerance not enforced: the backup guides touch, a gap closes
     and the engine stops; the table still comes (finite values), the exit code is 1."""
     cfg = tmp_path / "steps.toml"
     cfg.write_text("[rails]\njoint_step = 3e-3\nenforce_tolerance = false\n")
-    code, out, err = run(capsys, "comfort", "--config", str(cfg), "--height", "12", "--json")
+    code, out, err = cli("comfort", "--config", str(cfg), "--height", "12", "--json")
     assert code == 1
     data = json.loads(out)
     magnetic = [c for c in data["cases"] if c["guide"] == "magnetic"]
@@ -151,10 +145,9 @@ def test_a_run_that_stops_early_still_reports_and_exits_1(capsys, tmp_path):
 # -- magguide simulate travel (dispatched to the ride helpers of cli/comfort.py) -------------
 
 
-def test_simulate_travel_json_and_out(capsys, tmp_path):
+def test_simulate_travel_json_and_out(cli, tmp_path):
     out_dir = tmp_path / "travel"
-    code, out, _ = run(
-        capsys, "simulate", "travel", *SHORT, "--sensing", "realistic", "--no-noise",
+    code, out, _ = cli("simulate", "travel", *SHORT, "--sensing", "realistic", "--no-noise",
         "--json", "--out", str(out_dir),
     )  # fmt: skip
     assert code == 0
@@ -173,8 +166,8 @@ def test_simulate_travel_json_and_out(capsys, tmp_path):
     assert header.startswith("time [s],x [m]")
 
 
-def test_simulate_travel_table(capsys):
-    code, out, _ = run(capsys, "simulate", "travel", *SHORT, "--observer", "luenberger",
+def test_simulate_travel_table(cli):
+    code, out, _ = cli("simulate", "travel", *SHORT, "--observer", "luenberger",
                        "--sensing", "realistic")  # fmt: skip
     assert code == 0
     assert "Ride comfort (magnetic, luenberger observers, sensor noise)" in out
@@ -193,9 +186,9 @@ def test_simulate_travel_table(capsys):
         (["travel", "--height", "600"], "travel.height"),
     ],
 )
-def test_simulate_travel_bad_input(capsys, tmp_path, args, message):
+def test_simulate_travel_bad_input(cli, tmp_path, args, message):
     out_dir = tmp_path / "never"
-    code, out, err = run(capsys, "simulate", *args, "--out", str(out_dir))
+    code, out, err = cli("simulate", *args, "--out", str(out_dir))
     assert code == 2
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     assert not out_dir.exists()
@@ -211,8 +204,8 @@ def test_cli_observer_kinds_match_the_observer_module():
 # -- the comfort controller ----------------------------------------------------------------
 
 
-def test_comfort_controller_only(capsys):
-    code, out, _ = run(capsys, "comfort", *SHORT, "--controller", "comfort", "--json")
+def test_comfort_controller_only(cli):
+    code, out, _ = cli("comfort", *SHORT, "--controller", "comfort", "--json")
     assert code == 0
     cases = json.loads(out)["cases"]
     assert [(c["guide"], c["controller"], c["feedforward"], c["sensing"], c["noise"])
@@ -227,8 +220,8 @@ def test_comfort_controller_only(capsys):
                                               "max_peak_to_peak_y"}  # fmt: skip
 
 
-def test_comfort_tables_name_both_controllers(capsys):
-    code, out, _ = run(capsys, "comfort", *SHORT)
+def test_comfort_tables_name_both_controllers(cli):
+    code, out, _ = cli("comfort", *SHORT)
     assert code == 0
     for name in (
         "magnetic, comfort, realistic sensing, sensor noise, feedforward",
@@ -240,9 +233,9 @@ def test_comfort_tables_name_both_controllers(capsys):
     assert "comfort controller, realistic sensing" in out
 
 
-def test_tradeoff_json_and_out(capsys, tmp_path):
+def test_tradeoff_json_and_out(cli, tmp_path):
     out_dir = tmp_path / "trade"
-    code, out, _ = run(capsys, "comfort", *SHORT, "--tradeoff", "--weights", "30,3", "--json",
+    code, out, _ = cli("comfort", *SHORT, "--tradeoff", "--weights", "30,3", "--json",
                        "--out", str(out_dir))  # fmt: skip
     assert code == 0
     data = json.loads(out)
@@ -264,9 +257,9 @@ def test_tradeoff_json_and_out(capsys, tmp_path):
         (["--tradeoff", "--controller", "comfort"], "--tradeoff sweeps"),
     ],
 )
-def test_comfort_bad_options(capsys, tmp_path, args, message):
+def test_comfort_bad_options(cli, tmp_path, args, message):
     out_dir = tmp_path / "never"
-    code, out, err = run(capsys, "comfort", *args, "--out", str(out_dir))
+    code, out, err = cli("comfort", *args, "--out", str(out_dir))
     assert code == 2
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     assert out == "" and not out_dir.exists()
@@ -279,13 +272,13 @@ def test_cli_controllers_match_the_ride_module():
     assert tuple(cli_comfort.CONTROLLERS) == tuple(CONTROLLERS)
 
 
-def test_simulate_a_load_case_with_the_comfort_controller(capsys, tmp_path):
+def test_simulate_a_load_case_with_the_comfort_controller(cli, tmp_path):
     """controller.method = "comfort": the load cases run its standstill behaviour."""
     cfg = tmp_path / "comfort.toml"
     cfg.write_text('[controller]\nmethod = "comfort"\n[controller.comfort]\nspeed = 5.0\n')
-    code, out, _ = run(capsys, "simulate", "wall-impact", "--config", str(cfg), "--json")
+    code, out, _ = cli("simulate", "wall-impact", "--config", str(cfg), "--json")
     assert code == 0
     data = json.loads(out)
     assert data["touchdown"] is False and data["saturation"] is False
-    code, out, _ = run(capsys, "simulate", "wall-impact", "--config", str(cfg))
+    code, out, _ = cli("simulate", "wall-impact", "--config", str(cfg))
     assert code == 0 and "wall-impact (comfort, digital 10 kHz" in out.replace("\n", " ")

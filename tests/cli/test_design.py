@@ -5,21 +5,14 @@ import json
 import numpy as np
 import pytest
 
-from magguide.cli import main
 from magguide.model.topology import COORDINATES
 
 COORD_KEYS = {"open_loop_poles", "closed_loop_poles", "gains", "margins"}
 MARGIN_KEYS = {"gain_margin", "phase_margin_deg", "gain_crossover", "phase_crossover"}
 
 
-def run(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def test_design_json_shape_and_values(capsys):
-    code, out, _ = run(capsys, "design", "--json")
+def test_design_json_shape_and_values(cli):
+    code, out, _ = cli("design", "--json")
     assert code == 0
     data = json.loads(out)
     assert set(data) == {
@@ -47,9 +40,8 @@ def test_design_json_shape_and_values(capsys):
     assert data["mimo_slowest_pole"][0] == pytest.approx(-5.77334, rel=1e-5)
 
 
-def test_design_json_digital_lqr_with_load(capsys):
-    code, out, _ = run(
-        capsys,
+def test_design_json_digital_lqr_with_load(cli):
+    code, out, _ = cli(
         "design",
         "--json",
         "--method",
@@ -71,12 +63,12 @@ def test_design_json_digital_lqr_with_load(capsys):
     assert min(pm) > 30
 
 
-def test_design_poles_from_config(capsys, tmp_path):
+def test_design_poles_from_config(cli, tmp_path):
     cfg = tmp_path / "p.toml"
     lines = ["[controller]", 'method = "poles"', "[controller.poles]"]
     lines += [f"{c} = [-30, -45, [-55, 20], [-55, -20]]" for c in COORDINATES]
     cfg.write_text("\n".join(lines) + "\n")
-    code, out, _ = run(capsys, "design", "--json", "--config", str(cfg))
+    code, out, _ = cli("design", "--json", "--config", str(cfg))
     assert code == 0
     data = json.loads(out)
     assert data["method"] == "poles"
@@ -85,8 +77,8 @@ def test_design_poles_from_config(capsys, tmp_path):
     assert sorted(cl.imag) == pytest.approx([-20, 0, 0, 20], abs=1e-6)
 
 
-def test_design_tables(capsys):
-    code, out, _ = run(capsys, "design")
+def test_design_tables(cli):
+    code, out, _ = cli("design")
     assert code == 0
     assert "closed-loop poles" in out and "MIMO check" in out and "stable" in out
 
@@ -101,43 +93,43 @@ def test_design_tables(capsys):
         (["--method", "poles"], "controller.poles"),
     ],
 )
-def test_design_bad_input(capsys, args, message):
-    code, out, err = run(capsys, "design", *args)
+def test_design_bad_input(cli, args, message):
+    code, out, err = cli("design", *args)
     assert code == 2 and message in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1 and out == ""
 
 
-def test_bad_pole_table_config(capsys, tmp_path):
+def test_bad_pole_table_config(cli, tmp_path):
     cfg = tmp_path / "p.toml"
     lines = ["[controller.poles]"] + [f"{c} = [-30, -45, -55, -80]" for c in COORDINATES[1:]]
     lines.append("x = [-30, -45, [-55, 20], -80]")
     cfg.write_text("\n".join(lines) + "\n")
-    code, _, err = run(capsys, "design", "--method", "poles", "--config", str(cfg))
+    code, _, err = cli("design", "--method", "poles", "--config", str(cfg))
     assert code == 2 and "conjugat" in err and "controller.poles.x" in err
     cfg.write_text("[controller.poles]\nz = [-30, -45, -55, -80]\n")
-    code, _, err = run(capsys, "design", "--config", str(cfg))
+    code, _, err = cli("design", "--config", str(cfg))
     assert code == 2 and "unknown coordinate" in err
 
 
 @pytest.mark.parametrize("kind", ["poles", "bode"])
-def test_plots_written(capsys, tmp_path, kind):
+def test_plots_written(cli, tmp_path, kind):
     path = tmp_path / f"{kind}.png"
-    code, out, _ = run(capsys, "plot", kind, "-o", str(path), "--sample-rate", "10000")
+    code, out, _ = cli("plot", kind, "-o", str(path), "--sample-rate", "10000")
     assert code == 0 and "wrote" in out
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
 
 
-def test_plot_bad_suffix_writes_nothing(capsys, tmp_path):
+def test_plot_bad_suffix_writes_nothing(cli, tmp_path):
     path = tmp_path / "poles.bmp"
-    code, _, err = run(capsys, "plot", "poles", "-o", str(path))
+    code, _, err = cli("plot", "poles", "-o", str(path))
     assert code == 2 and not path.exists()
 
 
 # -- method comfort --------------------------------------------------------------------------
 
 
-def test_comfort_design_json(capsys):
-    code, out, _ = run(capsys, "design", "--method", "comfort", "--speed", "5", "--json")
+def test_comfort_design_json(cli):
+    code, out, _ = cli("design", "--method", "comfort", "--speed", "5", "--json")
     assert code == 0
     data = json.loads(out)
     assert data["method"] == "comfort" and data["speed"] == 5.0 and data["mimo_stable"] is True
@@ -156,8 +148,8 @@ def test_comfort_design_json(capsys):
     assert data["controller"] == {"states": 24, "inputs": 39, "outputs": 6}
 
 
-def test_comfort_design_tables(capsys):
-    code, out, _ = run(capsys, "design", "--method", "comfort", "--speed", "8")
+def test_comfort_design_tables(cli):
+    code, out, _ = cli("design", "--method", "comfort", "--speed", "8")
     assert code == 0
     assert "Comfort design for 8 m/s" in out and "MIMO check on the full car" in out
     assert "UNSTABLE" not in out
@@ -175,8 +167,8 @@ def test_comfort_design_tables(capsys):
         (["--method", "psychic"], "method"),
     ],
 )
-def test_comfort_design_bad_input(capsys, args, message):
-    code, out, err = run(capsys, "design", *args)
+def test_comfort_design_bad_input(cli, args, message):
+    code, out, err = cli("design", *args)
     assert code == 2
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
 
@@ -193,14 +185,14 @@ def test_comfort_design_bad_input(capsys, args, message):
         ("[controller.comfort]\nspeed = 11.0\n", "controller.comfort.speed"),
     ],
 )
-def test_comfort_config_bad_input(capsys, tmp_path, toml, message):
+def test_comfort_config_bad_input(cli, tmp_path, toml, message):
     cfg = tmp_path / "bad.toml"
     cfg.write_text(toml)
-    code, _, err = run(capsys, "design", "--method", "comfort", "--config", str(cfg))
+    code, _, err = cli("design", "--method", "comfort", "--config", str(cfg))
     assert code == 2
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
 
 
-def test_plots_refuse_the_comfort_design(capsys, tmp_path):
-    code, _, err = run(capsys, "plot", "poles", "-m", "comfort", "-o", str(tmp_path / "p.png"))
+def test_plots_refuse_the_comfort_design(cli, tmp_path):
+    code, _, err = cli("plot", "poles", "-m", "comfort", "-o", str(tmp_path / "p.png"))
     assert code == 2 and "comfort" in err

@@ -5,20 +5,13 @@ import shutil
 
 import pytest
 
-from magguide.cli import main
 from magguide.export.cbuild import CController, compile_c
 
 
-def run(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 @pytest.mark.parametrize("extra", [[], ["--sensing", "realistic", "--float32"]])
-def test_export_c_writes_a_controller_that_compiles(capsys, tmp_path, extra):
+def test_export_c_writes_a_controller_that_compiles(cli, tmp_path, extra):
     out = tmp_path / "bench"
-    code, stdout, _ = run(capsys, "export", "c", "--out", str(out), "--json", *extra)
+    code, stdout, _ = cli("export", "c", "--out", str(out), "--json", *extra)
     assert code == 0
     data = json.loads(stdout)
     assert sorted(p.rsplit("/", 1)[-1] for p in data["files"]) == [
@@ -34,12 +27,12 @@ def test_export_c_writes_a_controller_that_compiles(capsys, tmp_path, extra):
         assert lib.ny == data["ny"]
 
 
-def test_export_c_keeps_other_files_and_takes_config_and_method(capsys, tmp_path):
+def test_export_c_keeps_other_files_and_takes_config_and_method(cli, tmp_path):
     (tmp_path / "main.c").write_text("/* the bench's own harness */\n")
     cfg = tmp_path / "c.toml"
     cfg.write_text("[controller]\nsample_rate = 5000.0\n")
-    code, stdout, _ = run(
-        capsys, "export", "c", "--config", str(cfg), "--method", "lqr", "--out", str(tmp_path)
+    code, stdout, _ = cli(
+        "export", "c", "--config", str(cfg), "--method", "lqr", "--out", str(tmp_path)
     )
     assert code == 0 and (tmp_path / "main.c").exists()
     header = (tmp_path / "magguide_ctrl.h").read_text()
@@ -54,12 +47,12 @@ def test_export_c_keeps_other_files_and_takes_config_and_method(capsys, tmp_path
         (["--method", "magic"], "method = 'magic'"),
     ],
 )
-def test_export_c_bad_input_one_line_exit_2(capsys, tmp_path, args, message):
-    code, _, err = run(capsys, "export", "c", "--out", str(tmp_path), *args)
+def test_export_c_bad_input_one_line_exit_2(cli, tmp_path, args, message):
+    code, _, err = cli("export", "c", "--out", str(tmp_path), *args)
     assert code == 2 and message in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
-def test_export_c_needs_out(capsys):
-    code, _, err = run(capsys, "export", "c")
+def test_export_c_needs_out(cli):
+    code, _, err = cli("export", "c")
     assert code == 2 and "--out" in err

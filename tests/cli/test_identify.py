@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from magguide import default_params, load_params
-from magguide.cli import main
 from magguide.identify.coil import response
 from magguide.model.magnet import HybridMagnet
 
@@ -16,12 +15,6 @@ KEYS = {"parameters", "fixed", "not_identifiable", "rms_residual", "n_points"}
 def write_csv(path, header, *columns):
     np.savetxt(path, np.column_stack(columns), delimiter=",", header=header, comments="")
     return path
-
-
-def run(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture
@@ -43,14 +36,19 @@ def step(tmp_path):
     return write_csv(tmp_path / "step.csv", "time,voltage,current,gap", t, u, i, gap)
 
 
-def test_identify_magnet_json_and_a_fragment_every_command_accepts(capsys, tmp_path, force_map):
-    frag = tmp_path / "fitted.toml"
-    code, out, _ = run(
-        capsys, "identify", "magnet", str(force_map), "--json", "--toml-out", str(frag)
-    )
+def identify_json(cli, kind, path, frag):
+    """``magguide identify <kind> <path> --json --toml-out <frag>``: exit 0, the JSON keys."""
+    code, out, _ = cli("identify", kind, str(path), "--json", "--toml-out", str(frag))
     assert code == 0
     data = json.loads(out)
-    assert set(data) == KEYS and data["n_points"] == 42
+    assert set(data) == KEYS
+    return data
+
+
+def test_identify_magnet_json_and_a_fragment_every_command_accepts(cli, tmp_path, force_map):
+    frag = tmp_path / "fitted.toml"
+    data = identify_json(cli, "magnet", force_map, frag)
+    assert data["n_points"] == 42
     area = data["parameters"]["magnet.pole_area"]
     assert set(area) == {"value", "std", "unit"} and area["unit"] == "m²"
     assert abs(area["value"] - 1.05e-3) < 4 * area["std"]
@@ -62,30 +60,27 @@ def test_identify_magnet_json_and_a_fragment_every_command_accepts(capsys, tmp_p
         ["design"],
         ["export", "c", "--out", str(tmp_path)],
     ):
-        code, _, err = run(capsys, *command, "--config", str(frag))
+        code, _, err = cli(*command, "--config", str(frag))
         assert code == 0, (command, err)
 
 
-def test_identify_magnet_table_names_what_cannot_be_fitted(capsys, force_map):
-    code, out, _ = run(
-        capsys, "identify", "magnet", str(force_map), "--fit", "magnet.coercivity",
+def test_identify_magnet_table_names_what_cannot_be_fitted(cli, force_map):
+    code, out, _ = cli("identify", "magnet", str(force_map), "--fit", "magnet.coercivity",
         "--fit", "magnet.height",
     )  # fmt: skip
     assert code == 0
     assert "not identifiable" in out and "product" in out
 
 
-def test_identify_coil(capsys, tmp_path, step):
+def test_identify_coil(cli, tmp_path, step):
     frag = tmp_path / "coil.toml"
-    code, out, _ = run(capsys, "identify", "coil", str(step), "--json", "--toml-out", str(frag))
-    assert code == 0
-    data = json.loads(out)
-    assert set(data) == KEYS and data["n_points"] == 400
+    data = identify_json(cli, "coil", step, frag)
+    assert data["n_points"] == 400
     r = data["parameters"]["coil.resistance"]
     assert abs(r["value"] - 0.34) < 4 * r["std"] and r["unit"] == "Ω"
     assert data["parameters"]["inductance"]["unit"] == "H"
     assert load_params(frag).coil.resistance == r["value"]
-    code, out, _ = run(capsys, "identify", "coil", str(step))
+    code, out, _ = cli("identify", "coil", str(step))
     assert code == 0 and "magnet model gives" in out
 
 
@@ -99,15 +94,15 @@ def test_identify_coil(capsys, tmp_path, step):
         ("coil", "time,current,gap\n0,0,0.003\n", "missing column(s) 'voltage'"),
     ],
 )
-def test_identify_bad_input_one_line_exit_2(capsys, tmp_path, command, text, message):
+def test_identify_bad_input_one_line_exit_2(cli, tmp_path, command, text, message):
     path = tmp_path / "bad.csv"
     path.write_text(text)
-    code, _, err = run(capsys, "identify", command, str(path))
+    code, _, err = cli("identify", command, str(path))
     assert code == 2 and message in err, err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
-def test_identify_refuses_a_fragment_outside_the_allowed_ranges(capsys, tmp_path):
+def test_identify_refuses_a_fragment_outside_the_allowed_ranges(cli, tmp_path):
     """A remanence fitted above 2 T (here: data of an impossible magnet) is not written."""
     p = default_params()
     mag = HybridMagnet(p.magnet.pole_area, 2.6, 2.2e6, 5e-3, 200, 0.32)
@@ -115,5 +110,5 @@ def test_identify_refuses_a_fragment_outside_the_allowed_ranges(capsys, tmp_path
     g, i = G.ravel(), I.ravel()
     path = write_csv(tmp_path / "map.csv", "gap,current,force", g, i, mag.force(g, 200 * i))
     frag = tmp_path / "f.toml"
-    code, _, err = run(capsys, "identify", "magnet", str(path), "--toml-out", str(frag))
+    code, _, err = cli("identify", "magnet", str(path), "--toml-out", str(frag))
     assert code == 2 and "magnet.remanence" in err and not frag.exists()

@@ -9,14 +9,8 @@ import pytest
 from magguide.cli import main
 
 
-def run(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def test_linearize_json(capsys):
-    code, out, _ = run(capsys, "linearize", "--json")
+def test_linearize_json(cli):
+    code, out, _ = cli("linearize", "--json")
     assert code == 0
     data = json.loads(out)
     assert set(data) == {"F0", "F_theta", "F_delta", "Phi0", "Phi_theta", "Phi_delta", "L"}
@@ -26,23 +20,23 @@ def test_linearize_json(capsys):
     assert data["L"] == pytest.approx(3.34e-3, rel=1e-3)
 
 
-def test_linearize_table(capsys):
-    code, out, _ = run(capsys, "linearize")
+def test_linearize_table(cli):
+    code, out, _ = cli("linearize")
     assert code == 0 and "F_theta" in out
 
 
-def test_params_json_and_config(capsys, tmp_path):
+def test_params_json_and_config(cli, tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[car]\nmass = 1100.0\n")
-    code, out, _ = run(capsys, "params", "--json", "--config", str(cfg))
+    code, out, _ = cli("params", "--json", "--config", str(cfg))
     assert code == 0
     assert json.loads(out)["car"]["mass"] == 1100.0
-    code, out, _ = run(capsys, "params")
+    code, out, _ = cli("params")
     assert code == 0 and "magnet.pole_area" in out
 
 
-def test_topology_json(capsys):
-    code, out, _ = run(capsys, "topology", "--json")
+def test_topology_json(cli):
+    code, out, _ = cli("topology", "--json")
     data = json.loads(out)
     assert code == 0
     assert len(data["actuators"]) == 12
@@ -50,9 +44,9 @@ def test_topology_json(capsys):
     assert len(data["J"]) == 6
 
 
-def test_plot_magnet(capsys, tmp_path):
+def test_plot_magnet(cli, tmp_path):
     out_file = tmp_path / "magnet.png"
-    code, _, _ = run(capsys, "plot", "magnet", "-o", str(out_file))
+    code, _, _ = cli("plot", "magnet", "-o", str(out_file))
     assert code == 0
     assert out_file.stat().st_size > 10_000
     assert out_file.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -91,8 +85,8 @@ def test_bad_config_exits_nonzero_one_line_no_traceback(tmp_path, toml, field):
     assert proc.stdout == ""
 
 
-def test_bad_figure_suffix(capsys, tmp_path):
-    code, _, err = run(capsys, "plot", "magnet", "-o", str(tmp_path / "x.gif"))
+def test_bad_figure_suffix(cli, tmp_path):
+    code, _, err = cli("plot", "magnet", "-o", str(tmp_path / "x.gif"))
     assert code == 2 and "suffix" in err
     assert not (tmp_path / "x.gif").exists()
 

@@ -6,8 +6,6 @@ import json
 
 import pytest
 
-from magguide.cli import main
-
 KEYS = {
     "coordinates",
     "max_gap_deviation",
@@ -20,15 +18,8 @@ KEYS = {
 }
 
 
-def run(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def test_json_metrics(capsys):
-    code, out, _ = run(
-        capsys,
+def test_json_metrics(cli):
+    code, out, _ = cli(
         "simulate",
         "wall-impact",
         "--controller",
@@ -47,9 +38,9 @@ def test_json_metrics(capsys):
     assert data["touchdown"] is False and data["saturation"] is False
 
 
-def test_out_folder_written_and_replaced(capsys, tmp_path):
+def test_out_folder_written_and_replaced(cli, tmp_path):
     out = tmp_path / "demo"
-    code, text, _ = run(capsys, "simulate", "wall-impact", "--duration", "0.4", "--out", str(out))
+    code, text, _ = cli("simulate", "wall-impact", "--duration", "0.4", "--out", str(out))
     assert code == 0 and "deviations.png" in text
     names = {p.name for p in out.iterdir()}
     assert names == {
@@ -63,12 +54,12 @@ def test_out_folder_written_and_replaced(capsys, tmp_path):
     assert (out / "deviations.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert KEYS <= set(json.loads((out / "metrics.json").read_text()))
     (out / "stale.txt").write_text("old")
-    code, _, _ = run(capsys, "simulate", "wall-impact", "--duration", "0.3", "--out", str(out))
+    code, _, _ = cli("simulate", "wall-impact", "--duration", "0.3", "--out", str(out))
     assert code == 0 and not (out / "stale.txt").exists()
     assert [p.name for p in tmp_path.iterdir()] == ["demo"]  # no temporary folders left
 
 
-def test_scenario_file_and_config(capsys, tmp_path):
+def test_scenario_file_and_config(cli, tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[car]\nmass = 1300.0\n")
     sc = tmp_path / "s.toml"
@@ -76,7 +67,7 @@ def test_scenario_file_and_config(capsys, tmp_path):
         '[scenario]\nname = "push"\nduration = 0.3\n[[scenario.force]]\nprofile = "step"\n'
         "magnitude = 100.0\ndirection = [0, 1, 0]\npoint = [0, 0, 0]\nstart = 0.05\n"
     )
-    code, out, _ = run(capsys, "simulate", str(sc), "--config", str(cfg), "--json")
+    code, out, _ = cli("simulate", str(sc), "--config", str(cfg), "--json")
     assert code == 0
     c = json.loads(out)["coordinates"]
     assert c["y"]["peak"] > 0 and abs(c["x"]["peak"]) < 1e-12
@@ -90,40 +81,39 @@ def test_scenario_file_and_config(capsys, tmp_path):
         (["simulate", "wall-impact", "--duration", "-1"], "--duration"),
     ],
 )
-def test_bad_input_exits_2_without_output(capsys, tmp_path, args, needle):
+def test_bad_input_exits_2_without_output(cli, tmp_path, args, needle):
     out = tmp_path / "o"
-    code, _, err = run(capsys, *args, "--out", str(out))
+    code, _, err = cli(*args, "--out", str(out))
     assert code == 2
     assert needle in err and err.count("\n") == 1
     assert not out.exists() and not list(tmp_path.iterdir())
 
 
-def test_divergence_writes_outputs_and_exits_1(capsys, tmp_path):
+def test_divergence_writes_outputs_and_exits_1(cli, tmp_path):
     sc = tmp_path / "crash.toml"
     sc.write_text(
         "[scenario]\nduration = 0.3\n[[scenario.force]]\nmagnitude = 2e5\n"
         "direction = [1, 0, 0]\npoint = [0, 0, 0]\nstart = 0.01\n"
     )
     out = tmp_path / "o"
-    code, _, err = run(capsys, "simulate", str(sc), "--out", str(out), "--json")
+    code, _, err = cli("simulate", str(sc), "--out", str(out), "--json")
     assert code == 1 and "stopped" in err
     assert (out / "metrics.json").exists()
 
 
-def test_travel_scenario_is_dispatched_and_its_options_refused_elsewhere(capsys):
-    code, out, _ = run(capsys, "simulate", "travel", "--height", "4", "--json")
+def test_travel_scenario_is_dispatched_and_its_options_refused_elsewhere(cli):
+    code, out, _ = cli("simulate", "travel", "--height", "4", "--json")
     assert code == 0
     data = json.loads(out)
     assert KEYS <= set(data) and "comfort" in data
-    code, _, err = run(capsys, "simulate", "wall-impact", "--sensing", "realistic")
+    code, _, err = cli("simulate", "wall-impact", "--sensing", "realistic")
     assert code == 2 and "travel" in err
 
 
-def test_output_rate_sets_the_rows_kept(capsys, tmp_path):
+def test_output_rate_sets_the_rows_kept(cli, tmp_path):
     """--output-rate 500 over 0.2 s keeps 101 rows (t = 0 … 0.2 s every 2 ms), not 401."""
     out = tmp_path / "slow"
-    code, _, _ = run(
-        capsys, "simulate", "wall-impact", "--duration", "0.2", "--output-rate", "500",
+    code, _, _ = cli("simulate", "wall-impact", "--duration", "0.2", "--output-rate", "500",
         "--out", str(out),
     )  # fmt: skip
     assert code == 0
@@ -133,10 +123,9 @@ def test_output_rate_sets_the_rows_kept(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("rate", ["0", "-5", "2e6", "nan"])
-def test_bad_output_rate_is_one_line_exit_2(capsys, tmp_path, rate):
+def test_bad_output_rate_is_one_line_exit_2(cli, tmp_path, rate):
     out = tmp_path / "never"
-    code, text, err = run(
-        capsys, "simulate", "wall-impact", "--duration", "0.1", "--output-rate", rate,
+    code, text, err = cli("simulate", "wall-impact", "--duration", "0.1", "--output-rate", rate,
         "--out", str(out),
     )  # fmt: skip
     assert code == 2

@@ -4,33 +4,25 @@ from __future__ import annotations
 
 import json
 
-from magguide.cli import main
 
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def test_bad_spec_exits_2_with_one_line_and_writes_nothing(capsys, tmp_path):
+def test_bad_spec_exits_2_with_one_line_and_writes_nothing(cli, tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text('[sweep]\ncases = 3\n[sweep.vary."car.mas"]\nvalues = [1.0]\n')
-    code, out, err = run(capsys, "sweep", spec, "--out", tmp_path / "out")
+    code, out, err = cli("sweep", spec, "--out", tmp_path / "out")
     assert code == 2
     assert err.strip().count("\n") == 0
     assert 'vary."car.mas": unknown key in [car]' in err
     assert not (tmp_path / "out").exists()
 
 
-def test_missing_spec_and_not_a_sweep_folder(capsys, tmp_path):
-    code, _, err = run(capsys, "sweep", tmp_path / "nope.toml")
+def test_missing_spec_and_not_a_sweep_folder(cli, tmp_path):
+    code, _, err = cli("sweep", tmp_path / "nope.toml")
     assert code == 2 and "not found" in err
-    code, _, err = run(capsys, "sweep-report", tmp_path)
+    code, _, err = cli("sweep-report", tmp_path)
     assert code == 2 and "not a sweep folder" in err
 
 
-def test_report_options_are_checked(capsys, tmp_path):
+def test_report_options_are_checked(cli, tmp_path):
     from magguide.sweep import SweepSpec, run_sweep
 
     spec = SweepSpec.model_validate(
@@ -41,11 +33,11 @@ def test_report_options_are_checked(capsys, tmp_path):
         return {"slowest_pole": -1e4 / case.values["car.mass"], "stable": True}
 
     run_sweep(spec, tmp_path, workers=1, evaluator=toy, progress=False)
-    code, _, err = run(capsys, "sweep-report", tmp_path, "--x", "car.masss")
+    code, _, err = cli("sweep-report", tmp_path, "--x", "car.masss")
     assert code == 2 and "--x car.masss: not a varied key" in err
-    code, _, err = run(capsys, "sweep-report", tmp_path, "--metric", "bogus")
+    code, _, err = cli("sweep-report", tmp_path, "--metric", "bogus")
     assert code == 2 and "--metric bogus" in err
-    code, out, _ = run(capsys, "sweep-report", tmp_path, "--json")
+    code, out, _ = cli("sweep-report", tmp_path, "--json")
     assert code == 0
     data = json.loads(out)
     assert data["n_ok"] == 2 and data["metrics"]["slowest_pole"]["worst"] == -1e4 / 900
@@ -53,7 +45,7 @@ def test_report_options_are_checked(capsys, tmp_path):
         "histograms.png",
         "stable-region.png",
     ]
-    code, out, _ = run(capsys, "sweep-report", tmp_path, "--no-figures")
+    code, out, _ = cli("sweep-report", tmp_path, "--no-figures")
     assert code == 0 and "2 of 2 cases recorded (complete)" in out
 
 
@@ -82,17 +74,17 @@ high = 120.0
 """
 
 
-def test_sweep_runs_end_to_end_and_reports(capsys, tmp_path):
+def test_sweep_runs_end_to_end_and_reports(cli, tmp_path):
     spec = tmp_path / "mc.toml"
     spec.write_text(SPEC.format(cases=8))
     out = tmp_path / "out"
-    code, stdout, _ = run(capsys, "sweep", spec, "--out", out, "--workers", "2", "--json")
+    code, stdout, _ = cli("sweep", spec, "--out", out, "--workers", "2", "--json")
     assert code == 0
     data = json.loads(stdout)
     assert data["n_run"] == 8 and data["complete"] and data["backend"] == "local:2"
-    code, _, err = run(capsys, "sweep", spec, "--out", out)
+    code, _, err = cli("sweep", spec, "--out", out)
     assert code == 2 and "already holds a sweep" in err
-    code, stdout, _ = run(capsys, "sweep-report", out, "--json")
+    code, stdout, _ = cli("sweep-report", out, "--json")
     assert code == 0
     report = json.loads(stdout)
     assert report["n_recorded"] == 8 and report["complete"]
@@ -106,7 +98,7 @@ def test_sweep_runs_end_to_end_and_reports(capsys, tmp_path):
     }
 
 
-def test_interrupted_cli_sweep_resumes_without_losing_or_repeating_a_case(capsys, tmp_path):
+def test_interrupted_cli_sweep_resumes_without_losing_or_repeating_a_case(cli, tmp_path):
     import signal
     import subprocess
     import sys
@@ -133,9 +125,7 @@ def test_interrupted_cli_sweep_resumes_without_losing_or_repeating_a_case(capsys
     first = [c for p in store.part_files() for c in store.read_part(p).column("case").to_pylist()]
     assert 0 < len(first) < 60 and len(set(first)) == len(first)
 
-    code, stdout, _ = run(
-        capsys, "sweep", spec_path, "--out", out, "--resume", "--workers", "1", "--json"
-    )
+    code, stdout, _ = cli("sweep", spec_path, "--out", out, "--resume", "--workers", "1", "--json")
     assert code == 0
     data = json.loads(stdout)
     assert data["n_skipped"] == len(first) and data["n_run"] == 60 - len(first)

@@ -7,19 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from magguide.cli import main
-
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def test_simulate_json_has_the_power_block(capsys):
-    code, out, _ = run(capsys, "simulate", "eccentric-load", "--zero-power", "--duration", "2.5",
+def test_simulate_json_has_the_power_block(cli):
+    code, out, _ = cli("simulate", "eccentric-load", "--zero-power", "--duration", "2.5",
                        "--json")  # fmt: skip
     assert code == 0
     data = json.loads(out)
@@ -28,14 +20,14 @@ def test_simulate_json_has_the_power_block(capsys):
     assert power["holding"] < 1e-3 < power["peak"]
     assert power["energy"] == pytest.approx(data["coil_energy"])
     assert data["zero_power"]["limited"] is False
-    code, out, _ = run(capsys, "simulate", "eccentric-load", "--duration", "2.5", "--json")
+    code, out, _ = cli("simulate", "eccentric-load", "--duration", "2.5", "--json")
     paper = json.loads(out)
     assert "zero_power" not in paper
     assert paper["power"]["holding"] == pytest.approx(147.6, abs=0.2)
 
 
-def test_design_reports_the_zero_power_statics(capsys):
-    code, out, _ = run(capsys, "design", "--zero-power", "--json")
+def test_design_reports_the_zero_power_statics(cli):
+    code, out, _ = cli("design", "--zero-power", "--json")
     assert code == 0
     data = json.loads(out)
     assert data["zero_power"] is True and data["mimo_stable"] is True
@@ -47,14 +39,14 @@ def test_design_reports_the_zero_power_statics(capsys):
     assert st["limits"]["max_mass"] == pytest.approx(739.14, abs=0.05)
     assert st["zero_power"]["holding_power"] < 1e-12 and st["zero_power"]["within_limit"]
     assert st["gap_integral"]["holding_power"] == pytest.approx(147.6, abs=0.1)
-    code, out, _ = run(capsys, "design", "--zero-power", "--load", "1000,0.175,0.15")
+    code, out, _ = cli("design", "--zero-power", "--load", "1000,0.175,0.15")
     assert code == 0 and "pairs at limit" in out
 
 
-def test_budget_flags_an_event(capsys, tmp_path):
+def test_budget_flags_an_event(cli, tmp_path):
     cfg = tmp_path / "b.toml"
     cfg.write_text("[power]\nbudget = 100.0\n")
-    code, out, _ = run(capsys, "simulate", "eccentric-load", "--config", cfg, "--duration",
+    code, out, _ = cli("simulate", "eccentric-load", "--config", cfg, "--duration",
                        "1.0", "--json")  # fmt: skip
     assert code == 0
     data = json.loads(out)
@@ -83,18 +75,18 @@ def _flat_torsion(tmp_path) -> Path:
         (["simulate", "eccentric-load", "--zero-power"], None, "controller.zero_power: phi"),
     ],
 )  # fmt: skip
-def test_bad_input_exits_2_with_one_line(capsys, tmp_path, args, config, needle):
+def test_bad_input_exits_2_with_one_line(cli, tmp_path, args, config, needle):
     if config is None:
         cfg = _flat_torsion(tmp_path)
     else:
         cfg = tmp_path / "c.toml"
         cfg.write_text(config)
-    code, _, err = run(capsys, *args, "--config", cfg)
+    code, _, err = cli(*args, "--config", cfg)
     assert code == 2
     assert needle in err and err.count("\n") == 1 and "Traceback" not in err
 
 
-def test_example_zero_power_sweep_runs(capsys, tmp_path):
+def test_example_zero_power_sweep_runs(cli, tmp_path):
     spec = tmp_path / "zp.toml"
     text = (EXAMPLES / "sweeps" / "zero-power-payload.toml").read_text()
     hold = (EXAMPLES / "scenarios" / "hold.toml").resolve()
@@ -103,7 +95,7 @@ def test_example_zero_power_sweep_runs(capsys, tmp_path):
     text = text.replace("[0.0, 0.06, 0.12, 0.18, 0.24, 0.30]", "[0.15]")
     spec.write_text(text)
     out = tmp_path / "sw"
-    code, _, err = run(capsys, "sweep", spec, "--out", out, "--workers", "1", "--no-progress")
+    code, _, err = cli("sweep", spec, "--out", out, "--workers", "1", "--no-progress")
     assert code == 0, err
     from magguide.sweep.report import load_results
 
@@ -119,13 +111,13 @@ def test_example_zero_power_sweep_runs(capsys, tmp_path):
     # 1000 kg: beyond the limit, held at it with current — far less than the gap integral
     sel = (mass == 1000.0) & zp
     assert limited[sel][0] and 1.0 < power[sel][0] < 100.0
-    code, _, _ = run(capsys, "sweep-report", out)
+    code, _, _ = cli("sweep-report", out)
     assert code == 0 and (out / "figures" / "zero-power.png").stat().st_size > 10_000
 
 
-def test_a_drawn_or_non_boolean_zero_power_is_refused(capsys, tmp_path):
+def test_a_drawn_or_non_boolean_zero_power_is_refused(cli, tmp_path):
     for dim in ('{distribution = "uniform", low = 0.0, high = 1.0}', "[0.0, 0.5]"):
         spec = tmp_path / "s.toml"
         spec.write_text(f'[sweep]\ncases = 2\n[sweep.vary]\n"controller.zero_power" = {dim}\n')
-        code, _, err = run(capsys, "sweep", spec, "--out", tmp_path / "o")
+        code, _, err = cli("sweep", spec, "--out", tmp_path / "o")
         assert code == 2 and "controller.zero_power" in err and err.count("\n") == 1

@@ -19,17 +19,10 @@ import pytest
 from sweep_helpers import LevitatedMass
 from test_execute import SCRIPT, alive, descendants_of, mc_spec
 
-from magguide.cli import main
 from magguide.errors import ConfigError, MagGuideWarning
 from magguide.sweep import load_sweep, run_sweep, sweep_from_dict
 from magguide.sweep.execute import pending_batches
 from magguide.sweep.store import open_store
-
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def one_error_line(err: str) -> str:
@@ -65,22 +58,22 @@ def one_error_line(err: str) -> str:
         ('[sweep]\n[sweep.vary."car.mass"]\nvalues = [1.0, true]\n', "values"),
     ],
 )
-def test_class07_bad_specs_are_one_line(capsys, tmp_path, text, expect):
+def test_class07_bad_specs_are_one_line(cli, tmp_path, text, expect):
     path = tmp_path / "s.toml"
     path.write_text(text)
     with pytest.raises(ConfigError) as info:
         load_sweep(path)
     assert expect in str(info.value) and "\n" not in str(info.value)
-    code, _, err = run(capsys, "sweep", path, "--out", tmp_path / "out")
+    code, _, err = cli("sweep", path, "--out", tmp_path / "out")
     assert code == 2 and expect in one_error_line(err)
     assert not (tmp_path / "out").exists()
 
 
-def test_class07_unreadable_spec_files(capsys, tmp_path):
+def test_class07_unreadable_spec_files(cli, tmp_path):
     (tmp_path / "dir.toml").mkdir()
     (tmp_path / "bin.toml").write_bytes(bytes(range(256)))
     for name in ("dir.toml", "bin.toml"):
-        code, _, err = run(capsys, "sweep", tmp_path / name)
+        code, _, err = cli("sweep", tmp_path / name)
         assert code == 2 and name in one_error_line(err)
 
 
@@ -164,7 +157,7 @@ def _damage(path: Path, how: str) -> None:
         ("csv", "columns"),
     ],
 )
-def test_class08_damaged_parts_are_quarantined_and_their_cases_rerun(capsys, tmp_path, fmt, how):
+def test_class08_damaged_parts_are_quarantined_and_their_cases_rerun(cli, tmp_path, fmt, how):
     spec = mc_spec(cases=5, batch_size=3, format=fmt)
     out = tmp_path / "run"
     run_sweep(spec, out, workers=1, evaluator=LevitatedMass(), progress=False)
@@ -173,7 +166,7 @@ def test_class08_damaged_parts_are_quarantined_and_their_cases_rerun(capsys, tmp
     victim = store.part_files()[1]
     _damage(victim, how)
     # the reports skip it, say so in one line, and still work
-    code, text, err = run(capsys, "sweep-report", out, "--no-figures")
+    code, text, err = cli("sweep-report", out, "--no-figures")
     assert code == 0 and "Traceback" not in err
     warning = [line for line in err.splitlines() if line.startswith("warning:")]
     assert len(warning) == 1 and victim.name in warning[0] and "quarantine" in warning[0]
@@ -220,28 +213,27 @@ def test_class08_a_part_that_repeats_cases_is_quarantined(tmp_path):
 # -- 9: the cluster -----------------------------------------------------------------------------
 
 
-def test_class09_unknown_protocol_is_refused_at_once(capsys, tmp_path):
+def test_class09_unknown_protocol_is_refused_at_once(cli, tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text('[sweep]\ncases = 2\n[sweep.vary."car.mass"]\nvalues = [900.0]\n')
     t0 = time.perf_counter()
-    code, _, err = run(capsys, "sweep", spec, "--scheduler", "foo://bar", "--out", tmp_path / "o")
+    code, _, err = cli("sweep", spec, "--scheduler", "foo://bar", "--out", tmp_path / "o")
     assert code == 2 and "unknown protocol 'foo'" in one_error_line(err)
     assert time.perf_counter() - t0 < 5 and not (tmp_path / "o").exists()
 
 
-def test_class09_unreachable_scheduler_fails_quickly_and_leaves_nothing(capsys, tmp_path):
+def test_class09_unreachable_scheduler_fails_quickly_and_leaves_nothing(cli, tmp_path):
     spec = tmp_path / "s.toml"
     spec.write_text('[sweep]\ncases = 2\n[sweep.vary."car.mass"]\nvalues = [900.0]\n')
     out = tmp_path / "o"
     t0 = time.perf_counter()
-    code, _, err = run(
-        capsys, "sweep", spec, "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "1",
+    code, _, err = cli("sweep", spec, "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "1",
         "--out", out,
     )  # fmt: skip
     assert code == 2 and "cannot connect within 1 s" in one_error_line(err)
     assert time.perf_counter() - t0 < 10  # 1 s to connect, the rest is start-up
     assert not out.exists()  # a plain rerun is not refused as "already holds a sweep"
-    code, _, err = run(capsys, "sweep", spec, "--scheduler", "tcp://x", "--connect-timeout", "0")
+    code, _, err = cli("sweep", spec, "--scheduler", "tcp://x", "--connect-timeout", "0")
     assert code == 2 and "--connect-timeout" in one_error_line(err)
 
 
@@ -291,7 +283,7 @@ def test_class10_workers_end_within_2_s_of_their_parents_death_even_unreaped(tmp
         proc.wait()
 
 
-def test_class07_sweep_loads_off_the_floor_and_cases_too_large(capsys, tmp_path):
+def test_class07_sweep_loads_off_the_floor_and_cases_too_large(cli, tmp_path):
     from magguide import default_params
     from magguide.sweep.cases import Case, CaseFailure
     from magguide.sweep.evaluate import SimulationEvaluator
@@ -302,7 +294,7 @@ def test_class07_sweep_loads_off_the_floor_and_cases_too_large(capsys, tmp_path)
     ):
         spec = tmp_path / "s.toml"
         spec.write_text(f'[sweep]\n{text}[sweep.vary."magnet.temperature"]\nvalues = [20.0]\n')
-        code, _, err = run(capsys, "sweep", spec, "--out", tmp_path / "o")
+        code, _, err = cli("sweep", spec, "--out", tmp_path / "o")
         assert code == 2 and expect in one_error_line(err) and not (tmp_path / "o").exists()
     # a varied load point off the floor fails its own case, with the reason
     spec = sweep_from_dict({"load": {"mass": 100.0}, "vary": {"load.x": [0.1, 3.0]}})
