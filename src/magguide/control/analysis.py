@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
 import control as ct
@@ -67,15 +67,7 @@ class Margins:
 
     def to_dict(self) -> dict[str, float]:
         """The margins with the CLI's JSON keys."""
-        return {
-            "gain_margin": self.gain_margin,
-            "phase_margin_deg": self.phase_margin_deg,
-            "gain_crossover": self.gain_crossover,
-            "phase_crossover": self.phase_crossover,
-            "gain_margin_lower": self.gain_margin_lower,
-            "gain_margin_upper": self.gain_margin_upper,
-            "stability_margin": self.stability_margin,
-        }
+        return asdict(self)  # the fields, in their order
 
 
 def loop_transfer(model: ct.StateSpace, gains, name: str | None = None) -> ct.StateSpace:
@@ -540,10 +532,7 @@ class MimoMargins:
     def to_dict(self) -> dict[str, float]:
         """Plain dict for JSON."""
         return {
-            "gain_lower": self.gain_lower,
-            "gain_upper": self.gain_upper,
-            "return_difference": self.return_difference,
-            "frequency": self.frequency,
+            **asdict(self),  # the fields, in their order
             "guaranteed_gain_lower": self.guaranteed_gain[0],
             "guaranteed_gain_upper": self.guaranteed_gain[1],
             "guaranteed_phase_deg": self.guaranteed_phase_deg,
