@@ -174,6 +174,17 @@ def test_simulate_travel_table(cli):
     assert "real time" in out
 
 
+def refused(cli, tmp_path, *args):
+    """Run with ``--out`` a new folder: exit 2, one error line and no traceback on stderr,
+    nothing written; (stdout, stderr)."""
+    out_dir = tmp_path / "never"
+    code, out, err = cli(*args, "--out", str(out_dir))
+    assert code == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not out_dir.exists()
+    return out, err
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -187,11 +198,8 @@ def test_simulate_travel_table(cli):
     ],
 )
 def test_simulate_travel_bad_input(cli, tmp_path, args, message):
-    out_dir = tmp_path / "never"
-    code, out, err = cli("simulate", *args, "--out", str(out_dir))
-    assert code == 2
-    assert message in err and err.count("\n") == 1 and "Traceback" not in err
-    assert not out_dir.exists()
+    _, err = refused(cli, tmp_path, "simulate", *args)
+    assert message in err
 
 
 def test_cli_observer_kinds_match_the_observer_module():
@@ -258,11 +266,8 @@ def test_tradeoff_json_and_out(cli, tmp_path):
     ],
 )
 def test_comfort_bad_options(cli, tmp_path, args, message):
-    out_dir = tmp_path / "never"
-    code, out, err = cli("comfort", *args, "--out", str(out_dir))
-    assert code == 2
-    assert message in err and err.count("\n") == 1 and "Traceback" not in err
-    assert out == "" and not out_dir.exists()
+    out, err = refused(cli, tmp_path, "comfort", *args)
+    assert message in err and out == ""
 
 
 def test_cli_controllers_match_the_ride_module():
