@@ -13,6 +13,7 @@ from magguide.ride.rails import (
     face_map,
     gap_offsets,
     gap_offsets_at,
+    read_rail_csv,
     write_rail_csv,
 )
 from magguide.ride.travel import TravelProfile
@@ -216,3 +217,12 @@ def test_vectorised_over_long_rails():
     z = np.arange(0.0, 60.0, 1e-3)  # 60 m at mm resolution
     e, de = rails.offsets_and_slopes(z)
     assert e.shape == (2, 3, z.size) and np.all(np.isfinite(de))
+
+
+def test_a_missing_or_unreadable_rail_file_is_one_config_error_line(tmp_path):
+    with pytest.raises(ConfigError) as info:
+        read_rail_csv(tmp_path / "none.csv")
+    assert str(info.value) == f"{tmp_path / 'none.csv'}: rail profile file not found"
+    with pytest.raises(ConfigError) as info:
+        read_rail_csv(tmp_path)  # a folder
+    assert str(info.value).startswith(f"{tmp_path}: cannot read rail profile file: [Errno ")

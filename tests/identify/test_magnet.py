@@ -165,3 +165,12 @@ def test_bad_request(tmp_path, truth):
         identify_magnet(_force_map(mag, 0), fit=("magnet.mass",))
     with pytest.raises(DataError, match="not found"):
         identify_magnet(tmp_path / "missing.csv")
+
+
+def test_a_missing_or_unreadable_file_is_one_data_error_line(tmp_path):
+    with pytest.raises(DataError) as info:
+        identify_magnet(tmp_path / "none.csv")
+    assert str(info.value) == f"{tmp_path / 'none.csv'}: file not found"
+    with pytest.raises(DataError, match=r"^.*: cannot read: \[Errno \d+\] ") as info:
+        identify_magnet(tmp_path)  # a folder
+    assert str(info.value).startswith(f"{tmp_path}: cannot read: ")
