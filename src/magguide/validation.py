@@ -425,6 +425,31 @@ def read_text(path: str | Path, what: str = "file") -> str:
         ) from None
 
 
+def read_csv_text(path: Path, error: type[Exception], what: str | None = None) -> str:
+    """The text of a CSV file; a missing or unreadable one is one ``error`` line:
+    ``<path>: <what> not found`` or ``<path>: cannot read <what>: <reason>`` (``what``
+    default: ``file`` and nothing).
+
+    Raises
+    ------
+    error
+        The file is missing, cannot be read or is not text.
+
+    Examples
+    --------
+    >>> read_csv_text(Path("nowhere.csv"), ConfigError, "rail profile file")
+    Traceback (most recent call last):
+    ...
+    magguide.errors.ConfigError: nowhere.csv: rail profile file not found
+    """
+    try:
+        return path.read_text()
+    except FileNotFoundError:
+        raise error(f"{path}: {what or 'file'} not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot read{' ' + what if what else ''}: {exc}") from None
+
+
 def read_toml(path: str | Path, what: str = "configuration file") -> dict[str, Any]:
     """Read a TOML file; I/O, encoding and syntax errors become one :class:`ConfigError` line.
 
@@ -523,6 +548,25 @@ def check_number(
     if not ok:
         raise ConfigError(f"{name} = {echo(value)}: {rule}")
     return v
+
+
+def check_choice(value: Any, name: str, allowed: Sequence[str]) -> None:
+    """Refuse a value outside its fixed choices with one :class:`ConfigError` line.
+
+    Raises
+    ------
+    ConfigError
+        ``value`` is not one of ``allowed``.
+
+    Examples
+    --------
+    >>> check_choice("oracle", "--observer", ("kalman", "luenberger"))
+    Traceback (most recent call last):
+    ...
+    magguide.errors.ConfigError: --observer 'oracle': must be one of kalman, luenberger
+    """
+    if value not in allowed:
+        raise ConfigError(f"{name} {value!r}: must be one of {', '.join(allowed)}")
 
 
 # -- points on the car ---------------------------------------------------------------------------
