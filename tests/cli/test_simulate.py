@@ -134,7 +134,7 @@ def test_bad_output_rate_is_one_line_exit_2(cli, tmp_path, rate):
 
 
 def test_travel_output_rate_below_the_comfort_filter_is_refused_up_front(
-    capsys, tmp_path, monkeypatch
+    cli, tmp_path, monkeypatch
 ):
     """A travel's comfort metrics filter with W_d (≥ 500 Hz): 100 Hz is refused before any
     rails, design or run (it used to fail at the end of the simulation)."""
@@ -145,8 +145,8 @@ def test_travel_output_rate_below_the_comfort_filter_is_refused_up_front(
 
     monkeypatch.setattr(rails.RailSet, "for_travel", no_rails)
     out = tmp_path / "never"
-    code, _, err = run(
-        capsys, "simulate", "travel", "--speed", "0.14", "--height", "500",
+    code, _, err = cli(
+        "simulate", "travel", "--speed", "0.14", "--height", "500",
         "--output-rate", "100", "--out", str(out),
     )  # fmt: skip
     assert code == 2
