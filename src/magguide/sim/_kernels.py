@@ -24,7 +24,6 @@ from .layout import (
     _C_IMAX,
     _C_INV_MU0A,
     _C_KB,
-    _C_NPTS,
     _C_RES,
     _C_RM_GAP,
     _C_RM_PM,
@@ -146,24 +145,26 @@ def _amplifier(u, i, umax, imax, slope, r):
 
 
 @njit(**_INLINE)
-def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full):
+def _magnets(X, d_in, dd_in, row, stage, has_rail, mc, c, wm, Q, full):
     """Kinematics and magnet quantities at state X.
 
     Q[0:6] = generalised magnet + contact force, Q[6] = power into the contacts [W],
-    Q[7] = power the rails' motion feeds into the magnets [W]. Loops point by point (its
-    rotation in registers), then over the point's axes and each axis' magnets (``tix``: the
-    CSR index of axes per point and magnets per axis). ``full`` (a literal at each call, so
-    the branch compiles away): store every row of ``wm``; otherwise only the currents,
-    which is all the later Runge–Kutta stages need.
+    Q[7] = power the rails' motion feeds into the magnets [W]. One loop over the magnets
+    as columns (``mc``, :attr:`~magguide.sim.plant.PlantModel.columns`: each magnet's
+    point, half and pull direction n), without branches or indirection, which the compiler
+    vectorises: the rotation of the magnet's point, its gap, the gap's generalised direction
+    ``G = nᵀ ∂u/∂q`` (the rate is ``−G·q̇``, the generalised force ``(F − F_c) G``).
+    Against the loop point by point, then over each point's axes and their magnets through
+    a CSR index (one rotation per point, not per magnet, but scalar): wall impact, thread
+    time, best of 5 in 3 interleaved runs, load ≈ 2–3: digital ≈ 700 → 590 ns per step,
+    continuous ≈ 885 → 760. ``full`` (a literal
+    at each call, so the branch compiles away): store every row of ``wm``; otherwise only
+    the currents, which is all the later Runge–Kutta stages need.
     """
     sa, ca = _sincos(X[2])
     sb, cb = _sincos(X[3])
     st, ct = _sincos(X[4] + 0.5 * X[5])
     sm, cm = _sincos(X[4] - 0.5 * X[5])
-    npts = int(c[_C_NPTS])
-    nax = geo.shape[0] - npts
-    o_ax = npts + 1  # tix: pt_ptr (npts+1), ax_ptr (nax+1), magnet order (nm)
-    o_mag = o_ax + nax + 1
     d0 = c[_C_DELTA0]
     rm_pm = c[_C_RM_PM]
     rm_gap = c[_C_RM_GAP]
@@ -174,6 +175,8 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full
     kb = c[_C_KB]
     cbk = c[_C_CB]
     inv_pdepth = 1.0 / CONTACT_DAMPING_DEPTH
+    x0 = X[0]
+    x1 = X[1]
     v0 = X[6]
     v1 = X[7]
     v2 = X[8]
@@ -192,17 +195,17 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full
     q5n = 0.0
     p_contact = 0.0
     p_rail = 0.0
-    for p in range(npts):
-        hs = geo[p, 3]
-        if hs > 0:
-            cp = ct
-            sp = st
-        else:
-            cp = cm
-            sp = sm
-        r0 = geo[p, 0]
-        r1 = geo[p, 1]
-        r2 = geo[p, 2]
+    for j in range(mc.shape[1]):
+        r0 = mc[0, j]
+        r1 = mc[1, j]
+        r2 = mc[2, j]
+        hs = mc[3, j]
+        n0 = mc[4, j]
+        n1 = mc[5, j]
+        n2 = mc[6, j]
+        top = hs > 0.0
+        cp = ct if top else cm
+        sp = st if top else sm
         # a = Rx r, b = Ry a, c = Rz b; u = t + c − r
         a1 = ca * r1 - sa * r2
         a2 = sa * r1 + ca * r2
@@ -210,80 +213,45 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full
         b2 = -sb * r0 + cb * a2
         c0 = cp * b0 - sp * a1
         c1 = sp * b0 + cp * a1
-        u0 = X[0] + (c0 - r0)
-        u1 = X[1] + (c1 - r1)
-        u2 = b2 - r2
-        # ∂u/∂α = Rz·Ry·(e_x × a), ∂u/∂β = Rz·(e_y × b), ∂u/∂ψ = e_z × c (ψ = γ ± φ/2)
-        da0 = cp * sb * a1 + sp * a2
-        da1 = sp * sb * a1 - cp * a2
-        da2 = cb * a1
-        db0 = cp * b2
-        db1 = sp * b2
-        db2 = -b0
-        dp0 = -c1
-        dp1 = c0
-        # velocity of the point, u̇ = (∂u/∂q) q̇
-        wp = v4 + 0.5 * hs * v5
-        w0 = v0 + da0 * v2 + db0 * v3 + dp0 * wp
-        w1 = v1 + da1 * v2 + db1 * v3 + dp1 * wp
-        w2 = da2 * v2 + db2 * v3
-        # net magnet + contact force on the point, accumulated over its axes
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
-        for a in range(tix[p], tix[p + 1]):
-            gr = npts + a
-            n0 = geo[gr, 0]
-            n1 = geo[gr, 1]
-            n2 = geo[gr, 2]
-            nu = n0 * u0 + n1 * u1 + n2 * u2
-            vel = n0 * w0 + n1 * w1 + n2 * w2
-            net = 0.0
-            for e in range(tix[o_ax + a], tix[o_ax + a + 1]):
-                j = tix[o_mag + e]
-                sg = mag[j, 1]
-                dl = d0 - sg * nu
-                ddl_car = -sg * vel
-                ddl = ddl_car
-                rail_rate = 0.0
-                if has_rail:
-                    dl += d_in[row, stage, j]
-                    rail_rate = dd_in[row, stage, j]
-                    ddl += rail_rate
-                phi = X[12 + j]
-                th = phi * (rm_pm + rm_gap * dl) - th_pm
-                f = phi * phi * inv_mu0a
-                pen = backup - dl
-                fcj = 0.0
-                if pen > 0.0:
-                    # damping ramps in over the first CONTACT_DAMPING_DEPTH of penetration
-                    ramp = pen * inv_pdepth
-                    if ramp > 1.0:
-                        ramp = 1.0
-                    fcj = kb * pen - cbk * ramp * ddl
-                    if fcj < 0.0:
-                        fcj = 0.0
-                net += sg * (f - fcj)
-                p_contact += fcj * ddl_car
-                p_rail += f * rail_rate
-                wm[_W_CUR, j] = th * inv_n
-                if full:
-                    wm[_W_DELTA, j] = dl
-                    wm[_W_DDELTA, j] = ddl
-                    wm[_W_THETA, j] = th
-                    wm[_W_FORCE, j] = f
-                    wm[_W_FC, j] = fcj
-            f0 += net * n0
-            f1 += net * n1
-            f2 += net * n2
-        # generalised force: Q = (∂u/∂q)ᵀ f
-        q0 += f0
-        q1 += f1
-        q2, q2n = _add_signed(q2, q2n, f0 * da0 + f1 * da1 + f2 * da2)
-        q3, q3n = _add_signed(q3, q3n, f0 * db0 + f1 * db1 + f2 * db2)
-        g4 = f0 * dp0 + f1 * dp1
-        q4, q4n = _add_signed(q4, q4n, g4)
-        q5, q5n = _add_signed(q5, q5n, 0.5 * hs * g4)
+        nu = n0 * (x0 + (c0 - r0)) + n1 * (x1 + (c1 - r1)) + n2 * (b2 - r2)
+        # G = nᵀ ∂u/∂q: ∂u/∂α = Rz·Ry·(e_x × a), ∂u/∂β = Rz·(e_y × b), ∂u/∂ψ = e_z × c
+        g2 = n0 * (cp * sb * a1 + sp * a2) + n1 * (sp * sb * a1 - cp * a2) + n2 * (cb * a1)
+        g3 = n0 * (cp * b2) + n1 * (sp * b2) - n2 * b0
+        g4 = n1 * c0 - n0 * c1
+        g5 = 0.5 * hs * g4
+        vel = n0 * v0 + n1 * v1 + g2 * v2 + g3 * v3 + g4 * v4 + g5 * v5
+        dl = d0 - nu
+        ddl_car = -vel
+        ddl = ddl_car
+        rail_rate = 0.0
+        if has_rail:
+            dl += d_in[row, stage, j]
+            rail_rate = dd_in[row, stage, j]
+            ddl += rail_rate
+        phi = X[12 + j]
+        th = phi * (rm_pm + rm_gap * dl) - th_pm
+        f = phi * phi * inv_mu0a
+        pen = backup - dl
+        # damping ramps in over the first CONTACT_DAMPING_DEPTH of penetration
+        ramp = min(max(pen * inv_pdepth, 0.0), 1.0)
+        fcj = max(kb * pen - cbk * ramp * ddl, 0.0) if pen > 0.0 else 0.0
+        net = f - fcj
+        p_contact += fcj * ddl_car
+        p_rail += f * rail_rate
+        wm[_W_CUR, j] = th * inv_n
+        if full:
+            wm[_W_DELTA, j] = dl
+            wm[_W_DDELTA, j] = ddl
+            wm[_W_THETA, j] = th
+            wm[_W_FORCE, j] = f
+            wm[_W_FC, j] = fcj
+        # generalised force: Q = Σ (F − F_c) G
+        q0 += net * n0
+        q1 += net * n1
+        q2, q2n = _add_signed(q2, q2n, net * g2)
+        q3, q3n = _add_signed(q3, q3n, net * g3)
+        q4, q4n = _add_signed(q4, q4n, net * g4)
+        q5, q5n = _add_signed(q5, q5n, net * g5)
     Q[0] = q0
     Q[1] = q1
     Q[2] = q2 + q2n
@@ -633,7 +601,7 @@ def _external_force(qext, row, stage, t, pieces, ptr, units):
 @njit(**_INLINE)
 def _stage(
     X, qext, d_in, dd_in, row, stage, t, fpieces, fptr, funits, continuous, dims,
-    Upair, ctl, geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, kr, full,
+    Upair, ctl, mc, mag, pairs, c, snz, body, seg, wm, Q, v, K, kr, full,
 ):  # fmt: skip
     """Full right-hand side K[kr] = f(X) at time t (continuous controller inside, digital
     held), with the inputs of stage ``stage`` of row ``row``; ``dims`` = (ixc, nxc, iacc).
@@ -642,7 +610,7 @@ def _stage(
     """
     ixc, nxc, iacc = dims
     fq = _external_force(qext, row, stage, t, fpieces, fptr, funits)
-    _magnets(X, d_in, dd_in, row, stage, d_in.shape[0] > 0, geo, mag, c, tix, wm, Q, full)
+    _magnets(X, d_in, dd_in, row, stage, d_in.shape[0] > 0, mc, c, wm, Q, full)
     _finish(
         X, fq, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz, body, seg, wm, Q, v, K,
         kr,
@@ -791,7 +759,8 @@ def _chunk(continuous, model, state, work, inputs, out):
     with a copy for the first stage and one for the others, 18.6 s with one; measured with
     the same speed, 621 and 630 ns per step).
     """
-    geo, mag, pairs, tix, c, snz, seg_start, body, ctl, sens, fpieces, fptr, funits, acc = model
+    geo, mag, pairs, tix, mc, c, snz, seg_start, body, ctl = model[:10]
+    sens, fpieces, fptr, funits, acc = model[10:]
     X, xc, Upair, yf, istate, flags, extremes, events = state
     wm, Q, y, vw, K, Xs, qd_tmp = work
     grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
@@ -839,7 +808,7 @@ def _chunk(continuous, model, state, work, inputs, out):
             fq = _external_force(qext, row, stage, t, fpieces, fptr, funits)
             first = kr == 0  # at t_k: every magnet quantity, the sample, events and outputs
             full = first or continuous
-            _magnets(S, d_in, dd_in, row, stage, has_rail, geo, mag, c, tix, wm, Q, full)
+            _magnets(S, d_in, dd_in, row, stage, has_rail, mc, c, wm, Q, full)
             if first:
                 if not _gaps_open(wm):
                     istate[_I_STATUS] = STATUS_GAP
@@ -899,7 +868,8 @@ def run_chunk_digital(model, state, work, inputs, out):
 def rhs_once(continuous, model, X, inputs, Upair, seg, t):
     """One evaluation of the right-hand side at time t (stage inputs row 0, stage 0); for
     tests."""
-    geo, mag, pairs, tix, c, snz, seg_start, body, ctl, sens, fpieces, fptr, funits, acc = model
+    geo, mag, pairs, tix, mc, c, snz, seg_start, body, ctl = model[:10]
+    sens, fpieces, fptr, funits, acc = model[10:]
     grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
     nx = X.shape[0]
     npair = pairs.shape[0]
@@ -917,7 +887,7 @@ def rhs_once(continuous, model, X, inputs, Upair, seg, t):
     dims = (ixc, nxc if continuous else 0, iacc)
     _stage(
         X, qext, d_in, dd_in, 0, 0, t, fpieces, fptr, funits, continuous, dims, U, ctl,
-        geo, mag, pairs, c, snz, body, seg, tix, wm, Q, v, K, 0, True,
+        mc, mag, pairs, c, snz, body, seg, wm, Q, v, K, 0, True,
     )  # fmt: skip
     return K[0].copy(), wm.copy(), U
 
@@ -926,13 +896,14 @@ def rhs_once(continuous, model, X, inputs, Upair, seg, t):
 def measure_once(model, X, inputs, seg, t):
     """The true measurement vector y at state X and time t (stage inputs row 0, stage 0,
     per-sample inputs row 0), as the digital controller samples it; for tests."""
-    geo, mag, pairs, tix, c, snz, seg_start, body, ctl, sens, fpieces, fptr, funits, acc = model
+    geo, mag, pairs, tix, mc, c, snz, seg_start, body, ctl = model[:10]
+    sens, fpieces, fptr, funits, acc = model[10:]
     grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
     ny = sens.shape[1]
     wm = np.zeros((8, mag.shape[0]))
     Q = np.zeros(8)
     y = np.zeros(ny)
-    _magnets(X, d_in, dd_in, 0, 0, d_in.shape[0] > 0, geo, mag, c, tix, wm, Q, True)
+    _magnets(X, d_in, dd_in, 0, 0, d_in.shape[0] > 0, mc, c, wm, Q, True)
     _measure(wm, pairs, c[_C_DELTA0], y, 0)
     if ny > 3 * pairs.shape[0]:
         fq = _external_force(qext, 0, 0, t, fpieces, fptr, funits)

@@ -276,7 +276,7 @@ class Engine:
         else:
             fp, fptr, funits = (np.ascontiguousarray(a) for a in pieces())
         return KernelModel(
-            geo, mag, pairs, p.index, consts, snz, self.segments.start, self.segments.packed,
+            geo, mag, pairs, p.index, p.columns, consts, snz, self.segments.start, self.segments.packed,
             ctrl.packed, sens_arr, fp, fptr, funits, self._acc(),
         )  # fmt: skip
 

@@ -68,6 +68,7 @@ class KernelModel(NamedTuple):
     mag: np.ndarray  # (nm, 4) axis row, sign along the axis, pair, sign in the pair
     pairs: np.ndarray  # (np, 2) int64 positive, negative magnet of each pair
     tix: np.ndarray  # int64 CSR index: axes per point, magnets per axis
+    cols: np.ndarray  # (8, nm) magnets as columns: r (3), half, n (3), 0
     consts: np.ndarray  # (_N_CONST,) constants, the step h included
     snz: np.ndarray  # (n_nz, 4) structural nonzeros: row, column, K_s, C_s
     seg_start: np.ndarray  # (n_seg,) int64 first step of each mass segment

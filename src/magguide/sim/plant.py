@@ -75,6 +75,17 @@ class PlantModel:
         return np.ascontiguousarray(np.concatenate([pt_ptr, ax_ptr, order]), dtype=np.int64)
 
     @cached_property
+    def columns(self) -> np.ndarray:
+        """(8, n_magnets) the magnets as columns (structure of arrays, so that the kernel's
+        magnet loop vectorises): point r_x, r_y, r_z [m], half (±1), pull direction n_x,
+        n_y, n_z, 0."""
+        out = np.zeros((8, self.n_magnets))
+        out[0:3] = self.points[self.mag_point].T
+        out[3] = self.point_half[self.mag_point]
+        out[4:7] = self.mag_normal.T
+        return np.ascontiguousarray(out, dtype=float)
+
+    @cached_property
     def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(geo, mag, pairs, snz) in the kernels' layouts (see the kernel section)."""
         npts = self.points.shape[0]
