@@ -48,16 +48,15 @@ from .layout import (
 # ---------------------------------------------------------------------------------------------
 #
 # Packed layouts (few arguments per kernel, so numba inlines them):
-#   geo  (n_pts + n_ax, 4): points: r_x, r_y, r_z, half (±1) of each distinct magnet
-#                         position; then axes: n_x, n_y, n_z, point index — an axis is a
-#                         point and a pull direction, shared by opposed magnets (n = ±n_axis)
-#   mag  (nm, 4):         axis row, sign along the axis, pair index, sign in the pair
+#   mc   (8, nm):         the magnets as columns (PlantModel.columns): point r_x, r_y, r_z,
+#                         half (±1), pull direction n_x, n_y, n_z, 0
+#   mag  (nm, 4):         axis row, sign along the axis (PlantModel.packed; not read here),
+#                         pair index, sign in the pair
 #   pairs (np, 2) int64:  positive, negative magnet of each pair
 #   ctl  (nxc + np, nxc + ny + np [+ 1]): [[Ac, Bc, Bw], [Cc, Dc, 0]] acting on
 #                         v = (x_c, y, U_sat − U); an optional last column bounds |x_c|
 #   body (n_seg, 96):     M⁻¹ (36), S_top, S_bottom (6), I_top, I_bottom (18), jump (36)
 #   snz  (n_nz, 4):       row, column, K_s, C_s of the structural matrices' nonzeros
-#   tix  int64:           CSR index: axes per point, magnets per axis (PlantModel.index)
 #   wm   (8, nm):         δ, δ̇, Θ, i, F, F_c, U_cmd, U_eff of each magnet
 #   acc  (n_acc, 8):      accelerometers: r_x, r_y, r_z, half (±1), e_x, e_y, e_z, g
 #   sin  (n_samples, n_si): per-sample inputs of the controller: ρ (the schedule), then
@@ -759,8 +758,8 @@ def _chunk(continuous, model, state, work, inputs, out):
     with a copy for the first stage and one for the others, 18.6 s with one; measured with
     the same speed, 621 and 630 ns per step).
     """
-    geo, mag, pairs, tix, mc, c, snz, seg_start, body, ctl = model[:10]
-    sens, fpieces, fptr, funits, acc = model[10:]
+    mc, mag, pairs, c, snz, seg_start, body, ctl = model[:8]
+    sens, fpieces, fptr, funits, acc = model[8:]
     X, xc, Upair, yf, istate, flags, extremes, events = state
     wm, Q, y, vw, K, Xs, qd_tmp = work
     grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
@@ -868,8 +867,8 @@ def run_chunk_digital(model, state, work, inputs, out):
 def rhs_once(continuous, model, X, inputs, Upair, seg, t):
     """One evaluation of the right-hand side at time t (stage inputs row 0, stage 0); for
     tests."""
-    geo, mag, pairs, tix, mc, c, snz, seg_start, body, ctl = model[:10]
-    sens, fpieces, fptr, funits, acc = model[10:]
+    mc, mag, pairs, c, snz, seg_start, body, ctl = model[:8]
+    sens, fpieces, fptr, funits, acc = model[8:]
     grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
     nx = X.shape[0]
     npair = pairs.shape[0]
@@ -896,8 +895,8 @@ def rhs_once(continuous, model, X, inputs, Upair, seg, t):
 def measure_once(model, X, inputs, seg, t):
     """The true measurement vector y at state X and time t (stage inputs row 0, stage 0,
     per-sample inputs row 0), as the digital controller samples it; for tests."""
-    geo, mag, pairs, tix, mc, c, snz, seg_start, body, ctl = model[:10]
-    sens, fpieces, fptr, funits, acc = model[10:]
+    mc, mag, pairs, c, snz, seg_start, body, ctl = model[:8]
+    sens, fpieces, fptr, funits, acc = model[8:]
     grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
     ny = sens.shape[1]
     wm = np.zeros((8, mag.shape[0]))

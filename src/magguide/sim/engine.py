@@ -255,7 +255,7 @@ class Engine:
         ctrl = self.controller if controller is None else controller
         p, sens = self.plant, self.sensors
         assert sens is not None
-        geo, mag, pairs, snz = p.packed
+        _, mag, pairs, snz = p.packed
         consts = p.consts.copy()
         if step is not None:
             consts[_C_STEP] = step
@@ -276,7 +276,7 @@ class Engine:
         else:
             fp, fptr, funits = (np.ascontiguousarray(a) for a in pieces())
         return KernelModel(
-            geo, mag, pairs, p.index, p.columns, consts, snz, self.segments.start, self.segments.packed,
+            p.columns, mag, pairs, consts, snz, self.segments.start, self.segments.packed,
             ctrl.packed, sens_arr, fp, fptr, funits, self._acc(),
         )  # fmt: skip
 

@@ -64,11 +64,9 @@ EVENT_CAPACITY = 4096
 class KernelModel(NamedTuple):
     """The static arrays of one run: plant, mass segments, controller, sensor chain."""
 
-    geo: np.ndarray  # (n_pts + n_ax, 4) points and axes
-    mag: np.ndarray  # (nm, 4) axis row, sign along the axis, pair, sign in the pair
-    pairs: np.ndarray  # (np, 2) int64 positive, negative magnet of each pair
-    tix: np.ndarray  # int64 CSR index: axes per point, magnets per axis
     cols: np.ndarray  # (8, nm) magnets as columns: r (3), half, n (3), 0
+    mag: np.ndarray  # (nm, 4) axis row, sign along the axis (unread), pair, sign in the pair
+    pairs: np.ndarray  # (np, 2) int64 positive, negative magnet of each pair
     consts: np.ndarray  # (_N_CONST,) constants, the step h included
     snz: np.ndarray  # (n_nz, 4) structural nonzeros: row, column, K_s, C_s
     seg_start: np.ndarray  # (n_seg,) int64 first step of each mass segment
