@@ -156,7 +156,9 @@ def _magnets(X, d_in, dd_in, row, stage, has_rail, mc, c, wm, Q, full):
     Against the loop point by point, then over each point's axes and their magnets through
     a CSR index (one rotation per point, not per magnet, but scalar): wall impact, thread
     time, best of 5 in 3 interleaved runs, load ≈ 2–3: digital ≈ 700 → 590 ns per step,
-    continuous ≈ 885 → 760. ``full`` (a literal
+    continuous ≈ 885 → 760. Forming the digital controller's amplifiers and coils in this
+    loop too (after the first stage, instead of :func:`_finish`'s pass) was slower:
+    590 → ~800 ns per step. ``full`` (a literal
     at each call, so the branch compiles away): store every row of ``wm``; otherwise only
     the currents, which is all the later Runge–Kutta stages need.
     """
@@ -343,6 +345,14 @@ def _magnet_commands(Upair, mag, wm):
     """wm[_W_UCMD] = every magnet's voltage command [V] (held between digital samples)."""
     for j in range(mag.shape[0]):
         wm[_W_UCMD, j] = _magnet_command(Upair, mag, j)
+
+
+# The controller products stay dense, row by row (the compiler vectorises each row): through
+# the nonzeros (CSR; 126 of the 360 entries of the 10 kHz controller, 333 of 2070 of the
+# comfort controller) the wall impact took 667 → 752 ns per step digital and 883 → 1097
+# continuous, and 590 → ~715 digital with four partial sums per row. Alone, (x_c, y) times
+# the 10 kHz controller's 12 × 24 takes 44 ns dense, 118 ns by CSR, 61 ns by columns; the
+# comfort controller's 30 × 63: 207, 324, 318 ns (padding the rows to 64 columns: 160–197).
 
 
 @njit(**_INLINE)
