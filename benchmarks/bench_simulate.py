@@ -182,7 +182,13 @@ def engine_vs_real_time(
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=7, help="repetitions per timing (best kept)")
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=25,
+        help="repetitions per timing, best kept (this VM's timings swing by ±40 %% from run "
+        "to run: 7 were too few)",
+    )
     ap.add_argument("--skip-compile", action="store_true", help="skip the compile-time probe")
     args = ap.parse_args(argv)
     print("== simulation engine (wall-impact) ==")
