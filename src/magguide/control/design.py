@@ -762,6 +762,8 @@ def design_controller(
     topo = topology if topology is not None else default_topology(p.geometry)
     if method is None:
         method = "poles" if poles is not None else p.controller.method
+    if method not in METHODS:
+        raise DesignError(f"method = {method!r}: must be one of {', '.join(METHODS)}")
     if method != "comfort" and (speed is not None or weight is not None):
         raise DesignError("speed and weight: only the comfort design takes them")
     if method == "comfort":  # its design reads the rails, sensors and travel too
@@ -777,9 +779,7 @@ def design_controller(
     key = _design_key(p, method, sample_rate, delay, poles, topo, loads, zero_power)
     design = _DESIGNS.get(
         key,
-        lambda: _new_design(
-            p, method, sample_rate, delay, poles, topo, loads, zero_power, speed, weight
-        ),  # fmt: skip
+        lambda: _new_design(p, method, sample_rate, delay, poles, topo, loads, zero_power),
     )
     if design.params is not p:
         # the same design, holding the caller's params (their other sections may differ)
@@ -802,14 +802,8 @@ def _design_key(p: Params, method, sample_rate, delay, poles, topo, loads, zero_
     )  # fmt: skip
 
 
-def _new_design(
-    p, method, sample_rate, delay, poles, topo, loads, zero_power, speed, weight
-) -> Design:
-    """The design of :func:`design_controller` (uncached)."""
-    if method not in METHODS:
-        raise DesignError(f"method = {method!r}: must be one of {', '.join(METHODS)}")
-    if speed is not None or weight is not None:
-        raise DesignError("speed and weight: only the comfort design takes them")
+def _new_design(p, method, sample_rate, delay, poles, topo, loads, zero_power) -> Design:
+    """The design of :func:`design_controller` (uncached; method and arguments checked)."""
     if sample_rate is not None and not (np.isfinite(sample_rate) and sample_rate > 0):
         raise DesignError(f"sample_rate = {sample_rate!r}: must be > 0 Hz (or None: continuous)")
     if sample_rate is None:

@@ -142,8 +142,7 @@ def _gap_held(p, ctrl, d: np.ndarray, q_static: np.ndarray) -> Equilibrium:
     U = _pair_voltages(p, gaps, G, q_static - p.Ks @ q)
     R, N = c[_C_RES], c[_C_TURNS]
     theta = N * p.mag_sign * U[p.mag_pair] / R
-    mag = p.magnet
-    flux = (theta + mag.magnet_mmf) / mag.reluctance(gaps)
+    flux = p.magnet.flux(gaps, theta)
     currents = theta / N
     _check_limits(p, U, currents)
     xc = _controller_state(ctrl, p, U)
@@ -164,7 +163,7 @@ def _held(engine, params, q_static: np.ndarray) -> Equilibrium:
     q = np.asarray(h.q, dtype=float)
     gaps = _gaps(p, q, np.zeros(p.n_magnets))[0]
     currents = np.asarray(h.currents, dtype=float)
-    flux = (N * currents + p.magnet.magnet_mmf) / p.magnet.reluctance(gaps)
+    flux = p.magnet.flux(gaps, N * currents)
     U = R * currents[p.pair_pos]
     _check_limits(p, U, currents)
     return Equilibrium(q, flux, gaps, currents, U, np.asarray(h.controller_state, dtype=float))

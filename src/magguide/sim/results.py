@@ -410,8 +410,7 @@ class Results:
         events = _events_from_transitions(raw.events, names, raw.grid.step)
         budget = info.get("power_budget")
         if budget is not None:
-            i = rows[:, L["current"]]
-            total = info.get("coil_resistance", 0.32) * np.einsum("ij,ij->i", i, i)  # no i²
+            total = _copper_power(rows[:, L["current"]], info.get("coil_resistance", 0.32))
             events = _with_budget_events(events, raw.time, total, float(budget))
         if raw.status != STATUS_OK:
             events = events + (
@@ -452,8 +451,7 @@ class Results:
     @property
     def copper_power(self) -> np.ndarray:
         """Total ohmic power Σ R·i² of all coils [W], shape (n,)."""
-        i = self.currents
-        return self.coil_resistance * np.einsum("ij,ij->i", i, i)  # no (n, n_magnets) temporary
+        return _copper_power(self.currents, self.coil_resistance)
 
     @property
     def amplifier_power(self) -> np.ndarray:
@@ -725,6 +723,12 @@ def offset_limit_state(controller, state: np.ndarray) -> OffsetLimit | None:
     w = np.asarray(state[:6], dtype=float)
     held = tuple(int(k + 1) for k in np.flatnonzero(np.abs(w) >= lim[:6] * (1 - 1e-9)))
     return OffsetLimit(float(lim[0]), tuple(float(v) for v in w), held)
+
+
+def _copper_power(currents: np.ndarray, resistance: float) -> np.ndarray:
+    """Σ R·i² per row [W] of currents (n, n_magnets), without an (n, n_magnets) temporary
+    (a 1-hour travel's would take 170 MB)."""
+    return resistance * np.einsum("ij,ij->i", currents, currents)
 
 
 def _cumulative(t: np.ndarray, p: np.ndarray) -> np.ndarray:
