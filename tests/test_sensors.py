@@ -225,6 +225,24 @@ def test_stream_does_not_depend_on_how_the_run_is_cut():
     np.testing.assert_array_equal(parts, b.rows(0, 30255))
 
 
+def test_compiled_rows_equal_their_numpy_twin_to_the_bit():
+    """The engine's compiled composition (NoiseStream.draw + noise_rows) against
+    NoiseStream.rows, chunk by chunk, on the test chain and on one with silent,
+    biased-only and drifting channels mixed."""
+    from magguide.sim.engine import _noise_rows
+
+    mixed = dict(rms=(1.0, 0.0, 2.0, 0.0, 3.0), bias=(0.5, 1.0, 0.0, 0.0, 2.0),
+                 drift=(0.0, 3.0, 1.0, 0.0, 0.0))  # fmt: skip
+    for kw in ({}, {"n": 5, **mixed}):
+        a, b = chain(**kw).stream(1e-4), chain(**kw).stream(1e-4)
+        for first, n in ((0, 250), (250, 30_000), (30_250, 7)):
+            got = _noise_rows(a, first, n).copy()
+            want = b.rows(first, n)
+            assert got.dtype == want.dtype == np.float32
+            np.testing.assert_array_equal(got, want)
+        assert np.count_nonzero(got) > 0
+
+
 def test_white_noise_rms_and_independence_from_bias():
     rows = chain().stream(1e-4).rows(0, 200_000)
     assert rows[:, 0].std() == pytest.approx(1.0, rel=0.01)

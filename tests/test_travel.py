@@ -101,6 +101,20 @@ def test_continuity_at_segment_boundaries():
     np.testing.assert_allclose(below, above, atol=1e-7)
 
 
+@pytest.mark.parametrize(("H", "v", "a", "j"), CASES)
+def test_compiled_state_equals_its_numpy_twin(H, v, a, j):
+    """The compiled profile against the numpy expressions: times out of order, outside the
+    run, on the knots, NaN, in a 2-D array."""
+    run = TravelProfile(H, speed=v, acceleration=a, jerk=j, dwell=0.5)
+    rng = np.random.default_rng(7)
+    t = np.concatenate([rng.uniform(-1.0, run.duration + 1.0, 5000), run._segments[0], [np.nan]])
+    got, want = run.state(t.reshape(-1, 1)), run._state_numpy(t)
+    for g, w in zip(got, want, strict=True):
+        assert g.shape == (t.size, 1)
+        np.testing.assert_allclose(g[:, 0], w, rtol=1e-14, atol=1e-14 * max(H, 1.0))
+    assert np.isnan(got[0][-1, 0]) and np.isnan(got[1][-1, 0]) and got[2][-1, 0] == 0.0
+
+
 def test_direction_down_and_phases_contiguous():
     run = TravelProfile(20.0, direction=-1, start=100.0, dwell=1.0)
     assert run.end == 80.0

@@ -199,6 +199,22 @@ class LinearController:
             out = np.hstack([out, lim[:, None]])
         return np.ascontiguousarray(out, dtype=float)
 
+    @cached_property
+    def row_ends(self) -> np.ndarray:
+        """(rows of :attr:`packed`,) int64: one past each row's last nonzero column among
+        (x_c, y) (0 for none); the digital kernel's product stops there.
+
+        Examples
+        --------
+        >>> c = LinearController(np.zeros((1, 1)), np.array([[0.0, 2.0, 0.0]]),
+        ...                      np.array([[1.0]]), np.zeros((1, 3)), np.zeros((1, 1)), 1e-4)
+        >>> c.row_ends.tolist()
+        [3, 1]
+        """
+        nz = self.packed[:, : self.n_states + self.Bc.shape[1]] != 0
+        last = nz.shape[1] - nz[:, ::-1].argmax(axis=1)
+        return np.where(nz.any(axis=1), last, 0).astype(np.int64)
+
     @property
     def csr(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:attr:`packed` in CSR form (indptr, indices, values), exact zeros dropped; without

@@ -5,6 +5,7 @@ stateful stream that draws the noise of a run sample by sample (:class:`NoiseStr
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -195,11 +196,46 @@ class NoiseStream:
             self.__dict__[name] = buf
         return buf[: shape[0]]
 
+    def draw(self, first: int, n: int) -> tuple | None:
+        """The arguments of :func:`magguide.sim._kernels.noise_rows` for samples first ..
+        first+n−1: what :meth:`rows` computes, handed to the compiled composition (the
+        engine's path; the same random numbers drawn, the same errors to the bit). None
+        for a chain without bias and drift (use :meth:`rows`). The arrays are work arrays
+        that the next call overwrites.
+        """
+        c = self.chain
+        if self._bias is None:
+            return None
+        live, drift_cols = self._columns
+        out = self._buffer("_out", (n, c.n_channels), np.float32)
+        width = int(np.count_nonzero(live >= 0))
+        white = self._buffer("_white", (n, max(width, 1)), np.float32)
+        if width:
+            self._rng.standard_normal(dtype=np.float32, out=white)
+        per = self.sample_time / DRIFT_STEP
+        if self._drift_rng is None:
+            knots = np.zeros((1, 0))
+        else:
+            knots = self._walk(int(math.floor((first + n - 1) * per + 1e-9)))
+        rms = np.ascontiguousarray(c.noise_rms, dtype=float)
+        return white, live, rms, self._bias, drift_cols, knots, first, per, out
+
+    @functools.cached_property
+    def _columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """(column of each channel in the white-noise block or −1, the drifting channels)."""
+        c = self.chain
+        noisy = c.noise_rms > 0
+        live = np.where(noisy, np.cumsum(noisy) - 1, -1).astype(np.int64)
+        drift = np.zeros(c.n_channels) if c.drift is None else np.asarray(c.drift, float)
+        return live, np.flatnonzero(drift > 0).astype(np.int64)
+
     def rows(self, first: int, n: int) -> np.ndarray:
         """Errors (n, n_y) of samples first .. first+n−1 (call in sample order).
 
         Chains with bias or drift return a view of a work array that the next call
-        overwrites: use it before asking for more.
+        overwrites: use it before asking for more. In numpy slice operations, the twin of
+        the engine's compiled composition (:meth:`draw`,
+        :func:`magguide.sim._kernels.noise_rows`).
         """
         c = self.chain
         if self._bias is None:

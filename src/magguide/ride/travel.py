@@ -226,6 +226,18 @@ class TravelProfile:
         Exact piecewise-polynomial evaluation, vectorised over any array shape of ``t``;
         before the start and after the stop the car stands still.
         """
+        from ..sim._kernels import profile_state
+
+        t = np.asarray(t, dtype=float)
+        knots, jerks = self._segments
+        flat = np.ascontiguousarray(t).reshape(-1)
+        out = np.empty((4, flat.size))
+        profile_state(knots, jerks, self._knot_states, flat, out[0], out[1], out[2], out[3])
+        return tuple(o.reshape(t.shape) for o in out)  # type: ignore[return-value]
+
+    def _state_numpy(self, t: ArrayLike) -> tuple[np.ndarray, ...]:
+        """:meth:`state` in numpy: the twin of :func:`~magguide.sim._kernels.profile_state`
+        (for the tests)."""
         t = np.asarray(t, dtype=float)
         knots, jerks = self._segments
         k = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, 6)

@@ -55,6 +55,8 @@ from .layout import (
 #   pairs (np, 2) int64:  positive, negative magnet of each pair
 #   ctl  (nxc + np, nxc + ny + np [+ 1]): [[Ac, Bc, Bw], [Cc, Dc, 0]] acting on
 #                         v = (x_c, y, U_sat − U); an optional last column bounds |x_c|
+#   cend (nxc + np,) int64: one past the last nonzero (x_c, y) column of each row of ctl
+#                         (LinearController.row_ends; the digital product stops there)
 #   body (n_seg, 96):     M⁻¹ (36), S_top, S_bottom (6), I_top, I_bottom (18), jump (36)
 #   snz  (n_nz, 4):       row, column, K_s, C_s of the structural matrices' nonzeros
 #   wm   (8, nm):         δ, δ̇, Θ, i, F, F_c, U_cmd, U_eff of each magnet
@@ -487,7 +489,7 @@ def _finish(
 
 
 @njit(**_INLINE)
-def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, v):
+def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, cend, Upair, wm, pairs, c, v):
     """One digital controller update from the true measurement y.
 
     ``sens`` (3, ny): first-order filter coefficient and quantisation step per channel, and
@@ -516,11 +518,15 @@ def _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, v
     else:  # ideal sensors
         for m in range(ny):
             v[nxc + m] = y[m]
-    # one pass over all rows: x_c(k+1) without anti-windup (v holds x_c(k)) and U
+    # one pass over all rows: x_c(k+1) without anti-windup (v holds x_c(k)) and U, each row
+    # up to its last nonzero column (cend). The comfort controller's output rows end at
+    # column 24 of 63: 851 → ~800 ns per step. Skipping the leading zeros as well (ranges
+    # that start inside the row) was no faster (~800): a loop that does not start at 0 only
+    # vectorises with unsigned indices, and the short ranges cost their overhead.
     nout = nxc + ny
     for r in range(nxc + npair):
         s = 0.0
-        for e in range(nout):
+        for e in range(cend[r]):
             s += ctl[r, e] * v[e]
         if r < nxc:
             xc[r] = s
@@ -769,7 +775,7 @@ def _chunk(continuous, model, state, work, inputs, out):
     the same speed, 621 and 630 ns per step).
     """
     mc, mag, pairs, c, snz, seg_start, body, ctl = model[:8]
-    sens, fpieces, fptr, funits, acc = model[8:]
+    sens, fpieces, fptr, funits, acc, cend = model[8:]
     X, xc, Upair, yf, istate, flags, extremes, events = state
     wm, Q, y, vw, K, Xs, qd_tmp = work
     grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
@@ -830,7 +836,10 @@ def _chunk(continuous, model, state, work, inputs, out):
                             sample_idx - sample0, y, qd_tmp,
                         )  # fmt: skip
                     srow = sample_idx - sample0 if has_noise else 0
-                    _sample(y, noise, srow, has_noise, sens, yf, xc, ctl, Upair, wm, pairs, c, vw)
+                    _sample(
+                        y, noise, srow, has_noise, sens, yf, xc, ctl, cend, Upair, wm, pairs, c,
+                        vw,
+                    )  # fmt: skip
                     _magnet_commands(Upair, mag, wm)
             _finish(
                 S, fq, continuous, ixc, nxc, iacc, Upair, ctl, mag, pairs, c, snz, body, seg, wm,
@@ -878,7 +887,7 @@ def rhs_once(continuous, model, X, inputs, Upair, seg, t):
     """One evaluation of the right-hand side at time t (stage inputs row 0, stage 0); for
     tests."""
     mc, mag, pairs, c, snz, seg_start, body, ctl = model[:8]
-    sens, fpieces, fptr, funits, acc = model[8:]
+    sens, fpieces, fptr, funits, acc, cend = model[8:]
     grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
     nx = X.shape[0]
     npair = pairs.shape[0]
@@ -906,7 +915,7 @@ def measure_once(model, X, inputs, seg, t):
     """The true measurement vector y at state X and time t (stage inputs row 0, stage 0,
     per-sample inputs row 0), as the digital controller samples it; for tests."""
     mc, mag, pairs, c, snz, seg_start, body, ctl = model[:8]
-    sens, fpieces, fptr, funits, acc = model[8:]
+    sens, fpieces, fptr, funits, acc, cend = model[8:]
     grid, qext, d_in, dd_in, noise, has_noise, sin = inputs
     ny = sens.shape[1]
     wm = np.zeros((8, mag.shape[0]))
@@ -918,6 +927,74 @@ def measure_once(model, X, inputs, seg, t):
         fq = _external_force(qext, 0, 0, t, fpieces, fptr, funits)
         _measure_extended(X, wm, Q, fq, pairs, c, snz, body, seg, acc, sin, 0, y, np.zeros(6))
     return y
+
+
+# -- travel profile (magguide.ride.travel.TravelProfile.state) ------------------------------
+
+
+@njit(**_JIT)
+def profile_state(knots, jerks, ks, t, z, v, a, jk):  # pragma: no cover - compiled
+    """z, ż, z̈ and the jerk at times t of the jerk-limited profile (in place, 1-D).
+
+    Segment k of ``knots`` (its start state ``ks[k]`` = (z, v, a), jerk ``jerks[k]``)
+    holds t with ``τ = t − knots[k]`` clipped to the segment, before the first knot and
+    after the last the car stands: :meth:`~magguide.ride.travel.TravelProfile.state`'s
+    polynomials (its numpy twin ``_state_numpy`` takes τ³ from numpy's vectorised power,
+    which differs from τ·τ·τ in the last bit). A moving pointer finds the segment, so
+    times in order cost O(1) each. Measured: 20 001 times, numpy 0.5–0.7 ms, this 0.03 ms.
+    """
+    nk = knots.shape[0]
+    k = 0
+    for n in range(t.shape[0]):
+        tn = t[n]
+        if math.isnan(tn):  # as numpy: no position or speed, not moving
+            z[n] = v[n] = math.nan
+            a[n] = jk[n] = 0.0
+            continue
+        while k < nk - 2 and knots[k + 1] <= tn:
+            k += 1
+        while k > 0 and knots[k] > tn:
+            k -= 1
+        tau = min(max(tn - knots[k], 0.0), knots[k + 1] - knots[k])
+        z0 = ks[k, 0]
+        v0 = ks[k, 1]
+        a0 = ks[k, 2]
+        J = jerks[k]
+        t2 = tau * tau
+        z[n] = z0 + v0 * tau + a0 * t2 / 2 + J * (t2 * tau) / 6
+        v[n] = v0 + a0 * tau + J * t2 / 2
+        moving = tn >= knots[0] and tn < knots[nk - 1]
+        a[n] = a0 + J * tau if moving else 0.0
+        jk[n] = J if moving else 0.0
+
+
+# -- measurement errors (magguide.model.sensors.NoiseStream) --------------------------------
+
+
+@njit(**_JIT)
+def noise_rows(white, live, rms, bias, drift_cols, knots, first, per, out):  # pragma: no cover
+    """out[i] = errors of sample first + i: white noise, constant bias, held drift (float32).
+
+    Channel m's white noise is ``white[i, live[m]]·rms[m]`` (``live[m] < 0``: none), then
+    ``bias[m]`` is added, then the drift of channel ``drift_cols[c]``, knot
+    ``⌊(first + i)·per + 1e-9⌋`` of ``knots`` (``per`` = sample time / knot spacing). Each
+    term is added in float64 and rounded to float32, the rounding of the numpy slice
+    operations this replaces (the same numbers to the bit). Measured on the comfort
+    controller's 44 channels (26 noisy, 10 drifting) at 10 kHz: the numpy composition
+    ~240 ns per sample, this ~25 ns.
+    """
+    n, nch = out.shape
+    nd = drift_cols.shape[0]
+    for i in range(n):
+        for m in range(nch):
+            o = live[m]
+            w = np.float32(np.float64(white[i, o]) * rms[m]) if o >= 0 else np.float32(0.0)
+            out[i, m] = np.float32(np.float64(w) + bias[m])
+        if nd > 0:
+            j = int(math.floor((first + i) * per + 1e-9))
+            for c in range(nd):
+                m = drift_cols[c]
+                out[i, m] = np.float32(np.float64(out[i, m]) + knots[j, c])
 
 
 # -- travel inputs (magguide.ride.compare) ------------------------------------------------
@@ -1027,9 +1104,15 @@ def roller_recurrence(Phi, W, x0):  # pragma: no cover - compiled
 
 
 def compile_ride_kernels() -> None:
-    """Compile (or load from the cache) :func:`travel_inputs` and :func:`roller_recurrence`
-    for the argument types the ride modules pass, on arrays of one element."""
+    """Compile (or load from the cache) :func:`travel_inputs`, :func:`roller_recurrence`,
+    :func:`profile_state` and :func:`noise_rows` for the argument types their callers pass,
+    on arrays of one element."""
     z = np.zeros(1)
+    profile_state(np.zeros(8), np.zeros(7), np.zeros((8, 3)), z, z.copy(), z.copy(), z.copy(),
+                  z.copy())  # fmt: skip
+    one = np.zeros((1, 1), dtype=np.float32)
+    ints = np.zeros(1, dtype=np.int64)
+    noise_rows(one, ints, z, z, ints, np.zeros((1, 1)), 0, 0.01, one.copy())
     guides = np.zeros((1, 6))
     out = np.zeros((1, 1, 1))
     travel_inputs(

@@ -77,6 +77,7 @@ class KernelModel(NamedTuple):
     fptr: np.ndarray  # (n_col + 1,) int64 first piece of each column
     funits: np.ndarray  # (n_col, 6) generalised force per unit of each column
     acc: np.ndarray  # (n_acc, 8) accelerometers of an extended controller (0 rows: none)
+    cend: np.ndarray  # (nxc + np,) int64 one past the last nonzero (x_c, y) column of ctl's rows
 
 
 class KernelState(NamedTuple):

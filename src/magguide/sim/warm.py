@@ -32,7 +32,7 @@ def _arrays() -> tuple[KernelModel, KernelState, KernelWork, ChunkInputs, np.nda
     """Arguments of the engine's types (float64 and int64, C order) and zero steps."""
     f1, f2, f3 = np.zeros(1), np.zeros((1, 1)), np.zeros((0, 3, 1))
     i1, i2 = np.zeros(1, dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
-    model = KernelModel(f2, f2, i2, f1, f2, i1, f2, f2, f2, f2, i1, f2, f2)
+    model = KernelModel(f2, f2, i2, f1, f2, i1, f2, f2, f2, f2, i1, f2, f2, i1)
     state = KernelState(f1, f1, f1, f1, i1, i1, f2, np.zeros((EVENT_CAPACITY, 4), np.int64))
     work = KernelWork(f2, f1, f1, f1, f2, f1, f1)
     grid = np.zeros(10, dtype=np.int64)
