@@ -6,8 +6,9 @@ the packed arrays are described below. The kernels are called only from
 :mod:`magguide.sim.engine` (the driver, :class:`~magguide.sim.engine.Engine`) and from the
 travel and roller-guide modules of :mod:`magguide.ride`. Their pure-Python twins are
 :mod:`magguide.sim.reference` (the same right-hand side written with numpy, integrated by
-``solve_ivp``) and :class:`~magguide.ride.rollerguide.RollerGuide`'s reference model in the
-tests.
+``solve_ivp``), :class:`~magguide.ride.rollerguide.RollerGuide`'s reference model in the
+tests, :meth:`magguide.model.sensors.NoiseStream.rows` (of :func:`noise_rows`, equal to
+the bit) and ``TravelProfile._state_numpy`` (of :func:`profile_state`, to 1e-14).
 """
 
 from __future__ import annotations
