@@ -186,6 +186,13 @@ def print_speed(rows) -> None:
             f"{r['engine_median']:7.3f}s {r['x_engine_median']:6.1f} {r['x_engine_cpu']:6.1f} "
             f"{r['total']:7.3f}s {r['x_total']:6.1f}"
         )
+    for r in rows:
+        if r["case"].startswith("magnetic, comfort"):
+            print(
+                f"comfort run: engine {r['x_engine']:.1f}× best, {r['x_engine_median']:.1f}× "
+                f"median, whole call {r['x_total']:.1f}× (issue 12 asks ≥ 50× in the engine; "
+                "issue 14 ≥ 100× in the engine and ≥ 80× for the call)"
+            )
 
 
 def print_table(rows) -> None:

@@ -279,6 +279,34 @@ def test_zero_noise_changes_nothing_and_noise_is_seeded():
     assert np.array_equal(run(given, chunk=300), a)
 
 
+def test_inputs_made_on_a_second_thread_give_the_same_run():
+    """Engine.run(overlap=True) makes each chunk's inputs (here sensor noise with bias and
+    drift, composed into the two alternating work arrays) while the kernel runs the chunk
+    before: the run equals the one made in turn, to the bit."""
+    setup = prepare("wall-impact", controller="digital", duration=0.4)
+    e, ny = setup.engine, setup.engine.plant.n_measurements
+    rms = np.r_[np.full(6, 2e-6), np.zeros(6), np.full(6, 0.01)]
+    chain = SensorChain(rms, np.zeros(ny), np.zeros(ny), seed=3, bias=np.full(ny, 1e-6),
+                        drift=np.r_[np.zeros(12), np.full(6, 1e-3)])  # fmt: skip
+    eng = Engine(e.plant, e.controller, e.segments, e.inputs, chain)
+    assert eng._heavy_inputs() == (len(__import__("os").sched_getaffinity(0)) > 1)
+    runs = [eng.run(setup.grid, chunk_steps=300, overlap=ov) for ov in (True, False, True)]
+    for r in runs[1:]:
+        assert np.array_equal(r.rows, runs[0].rows)
+        assert r.events == runs[0].events
+    ideal = Engine(e.plant, e.controller, e.segments, e.inputs).run(setup.grid)
+    assert 1e-9 < np.abs(runs[0].rows[:, :6] - ideal.rows[:, :6]).max() < 1e-4
+    # a run that stops early (the gap closes) leaves the prefetched chunk unused
+    force = ForceSpec((0.0, 0.0, 0.0), (1, 0, 0), 2e5, "step", start=0.01)
+    crash = prepare(Scenario("crash", 0.3, forces=(force,)), controller="digital")
+    c = crash.engine
+    eng = Engine(c.plant, c.controller, c.segments, c.inputs, chain)
+    stops = [eng.run(crash.grid, chunk_steps=200, overlap=ov) for ov in (True, False)]
+    assert stops[0].stop_time is not None and stops[0].stop_time < 0.3
+    assert stops[0].stop_time == stops[1].stop_time
+    assert np.array_equal(stops[0].rows, stops[1].rows)
+
+
 def test_quantisation_and_filter_act_on_the_measurement():
     setup = prepare("wall-impact", controller="digital", duration=0.4)
     e, ny = setup.engine, setup.engine.plant.n_measurements

@@ -196,18 +196,19 @@ class NoiseStream:
             self.__dict__[name] = buf
         return buf[: shape[0]]
 
-    def draw(self, first: int, n: int) -> tuple | None:
+    def draw(self, first: int, n: int, slot: int = 0) -> tuple | None:
         """The arguments of :func:`magguide.sim._kernels.noise_rows` for samples first ..
         first+n−1: what :meth:`rows` computes, handed to the compiled composition (the
         engine's path; the same random numbers drawn, the same errors to the bit). None
-        for a chain without bias and drift (use :meth:`rows`). The arrays are work arrays
-        that the next call overwrites.
+        for a chain without bias and drift (use :meth:`rows`). The arrays are work arrays:
+        the output that of ``slot`` (0 or 1), which the next call with the same slot
+        overwrites.
         """
         c = self.chain
         if self._bias is None:
             return None
         live, drift_cols = self._columns
-        out = self._buffer("_out", (n, c.n_channels), np.float32)
+        out = self._buffer(f"_out{slot}", (n, c.n_channels), np.float32)
         width = int(np.count_nonzero(live >= 0))
         white = self._buffer("_white", (n, max(width, 1)), np.float32)
         if width:

@@ -75,7 +75,9 @@ _B_MINV, _B_S, _B_I, _B_JUMP, _B_WIDTH = 0, 36, 42, 60, 96
 # Fused multiply-adds ("contract") are allowed: the one place where they would break an
 # exact cancellation, the moments of mirror-image points, sums by sign (_add_signed).
 _FASTMATH = {"reassoc", "nsz", "arcp", "contract"}
-_JIT = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
+# nogil: the engine makes a chunk's inputs (travel_inputs, noise_rows, …) on a second thread
+# while the step kernel integrates the one before (magguide.sim.engine._Prefetch)
+_JIT = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH, "nogil": True}
 # The step kernels run without numba's reference counting (they allocate nothing: the
 # Engine hands them their work arrays). With it, every inlined helper that branches on an
 # array paid atomic increments and decrements of its arrays' counts on each call:

@@ -57,8 +57,10 @@ writing NaN.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -327,10 +329,12 @@ class Engine:
         )
 
     def _chunk_inputs(
-        self, grid: StepGrid, k0: int, n: int, final: bool, stream, external: bool
+        self, grid: StepGrid, k0: int, n: int, final: bool, stream, external: bool, slot: int = 0
     ) -> ChunkInputs:
         """Stage inputs, noise rows, sample inputs and the grid vector of the steps
-        k0 .. k0+n−1 (``stream``: the sensor chain's :meth:`~SensorChain.stream`)."""
+        k0 .. k0+n−1 (``stream``: the sensor chain's :meth:`~SensorChain.stream`; ``slot``
+        0 or 1: the noise stream's work array, so that the inputs of the next chunk can be
+        made while the kernel reads this chunk's)."""
         ny = self.n_measurements
         npair = self.plant.n_pairs
         ctrl = self.controller
@@ -345,7 +349,7 @@ class Engine:
         sin = self._sample_inputs((sample0 + np.arange(n_samples)) * grid.sample_time)
         noisy = bool(sens.noisy and ctrl.digital and not external)
         if noisy:
-            noise = _noise_rows(stream, sample0, n_samples)
+            noise = _noise_rows(stream, sample0, n_samples, slot)
             if ctrl.extended:  # ρ·s_mid carries the gap sensors' mean noise, times ρ
                 o = 4 * npair + self._acc().shape[0]
                 rs = noise[:, o : o + npair]
@@ -381,6 +385,17 @@ class Engine:
             dd_in = np.ascontiguousarray(rail[1], dtype=float)
         return ChunkInputs(gridv, qext, d_in, dd_in, noise, noisy, sin)
 
+    def _heavy_inputs(self) -> bool:
+        """Whether a chunk's inputs take time to make (rails or motor forces on the stage
+        times, sensor noise, per-sample inputs) and a second core can make them meanwhile."""
+        assert self.sensors is not None
+        heavy = (
+            not hasattr(self.inputs, "force_pieces")
+            or (self.sensors.noisy and self.controller.digital)
+            or self.controller.extended
+        )
+        return heavy and _cores() > 1
+
     def _check_grid(self, grid: StepGrid) -> None:
         ctrl = self.controller
         if ctrl.digital and not math.isclose(ctrl.sample_time, grid.sample_time, rel_tol=1e-9):
@@ -407,8 +422,13 @@ class Engine:
         chunk_steps: int | None = None,
         progress: Callable[[float], None] | None = None,
         external: Callable[[int, np.ndarray], np.ndarray] | None = None,
+        overlap: bool | None = None,
     ) -> RawRun:
         """Integrate over the grid; ``progress`` is called with the simulated time [s].
+
+        ``overlap``: make each chunk's inputs on a second thread while the kernel integrates
+        the chunk before (:class:`_Prefetch`; the same numbers); by default where they take
+        time to make (rails, sensor noise, per-sample inputs) and a second core is there.
 
         ``external`` (co-simulation, digital controllers only): at every sample k it is
         called as ``external(k, X)`` with the state X at t_k (before a load joining at k)
@@ -435,26 +455,29 @@ class Engine:
         events: list[tuple[int, int, int, int]] = []
         stream = self.sensors.stream(grid.sample_time)
         kernel = run_chunk_continuous if self.continuous else run_chunk_digital
+        chunks = _chunk_plan(grid.n_steps, chunk)
+
+        def inputs_of(i: int) -> ChunkInputs:
+            k0, n, final = chunks[i]
+            return self._chunk_inputs(grid, k0, n, final, stream, external is not None, i % 2)
+
+        if overlap is None:
+            overlap = self._heavy_inputs()
+        overlap = bool(overlap) and external is None and len(chunks) > 1
         t_start = time.perf_counter()
-        k0 = 0
         stop_step = None
-        while True:
-            n = min(chunk, grid.n_steps - k0)
-            final = k0 + n >= grid.n_steps
-            istate[_I_NEV] = 0
-            if external is not None:
-                state.xc[:] = external(k0, state.X)
-            inputs = self._chunk_inputs(grid, k0, n, final, stream, external is not None)
-            taken = kernel(model, state, work, inputs, out)
-            events.extend(tuple(int(v) for v in e) for e in state.events[: istate[_I_NEV]])
-            if istate[_I_STATUS] != STATUS_OK:
-                stop_step = k0 + taken
-                break
-            k0 += n
-            if progress is not None:
-                progress(k0 * grid.step)
-            if final:
-                break
+        with _Prefetch(inputs_of, len(chunks), overlap) as prefetch:
+            for i, (k0, n, _) in enumerate(chunks):
+                istate[_I_NEV] = 0
+                if external is not None:
+                    state.xc[:] = external(k0, state.X)
+                taken = kernel(model, state, work, prefetch.get(i), out)
+                events.extend(tuple(int(v) for v in e) for e in state.events[: istate[_I_NEV]])
+                if istate[_I_STATUS] != STATUS_OK:
+                    stop_step = k0 + taken
+                    break
+                if progress is not None:
+                    progress((k0 + n) * grid.step)
         wall = time.perf_counter() - t_start
         n_rows = grid.n_rows
         if stop_step is not None:
@@ -481,15 +504,71 @@ class Engine:
         )
 
 
-def _noise_rows(stream, first: int, n: int) -> np.ndarray:
+def _noise_rows(stream, first: int, n: int, slot: int = 0) -> np.ndarray:
     """``stream.rows(first, n)``, composed by the compiled :func:`noise_rows` where the
     chain has bias or drift (the same numbers; measured on the comfort controller's 44
-    channels at 10 kHz: 240 → ~40 ns per sample)."""
-    args = stream.draw(first, n)
+    channels at 10 kHz: 240 → ~40 ns per sample); ``slot``: see :meth:`NoiseStream.draw`."""
+    args = stream.draw(first, n, slot)
     if args is None:
         return stream.rows(first, n)
     noise_rows(*args)
     return args[-1]
+
+
+def _chunk_plan(n_steps: int, chunk: int) -> list[tuple[int, int, bool]]:
+    """(first step, steps, final) of each kernel call of a run of ``n_steps`` steps."""
+    plan = []
+    k0 = 0
+    while True:
+        n = min(chunk, n_steps - k0)
+        final = k0 + n >= n_steps
+        plan.append((k0, n, final))
+        if final:
+            return plan
+        k0 += n
+
+
+class _Prefetch:
+    """The chunk inputs ``make(i)`` of a run, made one chunk ahead on a second thread when
+    ``overlap`` (the step kernels release the GIL): while the kernel integrates chunk i,
+    the thread makes the inputs of chunk i + 1 (rails, motor forces, sensor noise, sample
+    inputs), in order, so the numbers are those made one after the other. Measured on the
+    comfort run (realistic sensing, noise, feedforward; 2 cores): the inputs took about
+    half of the engine's time.
+    """
+
+    def __init__(self, make: Callable[[int], ChunkInputs], n: int, overlap: bool) -> None:
+        self.make, self.n = make, n
+        self.pool = (
+            ThreadPoolExecutor(1, thread_name_prefix="magguide-inputs") if overlap else None
+        )
+        self.next: Future | None = None
+
+    def __enter__(self) -> _Prefetch:
+        if self.pool is not None:
+            self.next = self.pool.submit(self.make, 0)
+        return self
+
+    def get(self, i: int) -> ChunkInputs:
+        """The inputs of chunk i (call with i = 0, 1, … in order); starts those of i + 1."""
+        if self.pool is None:
+            return self.make(i)
+        assert self.next is not None
+        inputs = self.next.result()
+        self.next = self.pool.submit(self.make, i + 1) if i + 1 < self.n else None
+        return inputs
+
+    def __exit__(self, *exc) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _cores() -> int:
+    """Processor cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def _hold(n_pairs: int, ny: int, sample_time: float) -> LinearController:
