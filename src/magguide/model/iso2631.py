@@ -6,6 +6,7 @@ design cost (:mod:`magguide.control.comfort`).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -66,6 +67,13 @@ def wd_sos(sample_rate: float) -> np.ndarray:
     fs = float(sample_rate)
     if not (math.isfinite(fs) and fs >= WD_MIN_RATE * (1 - 1e-9)):
         raise ConfigError(f"sample_rate = {sample_rate!r}: W_d needs at least 500 Hz")
+    return _wd_sos(fs).copy()  # scipy's filters want a writable array
+
+
+@functools.lru_cache(maxsize=16)
+def _wd_sos(fs: float) -> np.ndarray:
+    """:func:`wd_sos` at ``fs`` [Hz], made once per rate (8 ms of scipy filter design; kept
+    read-only, handed out as copies)."""
     p = WD_PARAMETERS
 
     def warp(f: float) -> float:
@@ -82,4 +90,6 @@ def wd_sos(sample_rate: float) -> np.ndarray:
         bz, az = signal.bilinear(b, a, fs)
         bz, az = np.pad(bz, (3 - bz.size, 0)), np.pad(az, (3 - az.size, 0))
         rows.append(np.concatenate([bz / az[0], az / az[0]]))
-    return np.array(rows)
+    out = np.array(rows)
+    out.flags.writeable = False
+    return out

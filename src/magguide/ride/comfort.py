@@ -97,7 +97,10 @@ def passenger_acceleration(
     """
     r = np.asarray(point, dtype=float)
     h = half if half is not None else (1 if r[2] >= 0 else -1)
-    return np.atleast_2d(np.asarray(qdd, dtype=float)) @ displacement_jacobian(r, h).T
+    # einsum, not ``qdd @ J.T``: on a travel's 2e5 rows the BLAS product of a (n, 6) by a
+    # (6, 3) took 30–80 ms (its threads start for a product this thin), einsum 8 ms
+    J = displacement_jacobian(r, h)
+    return np.einsum("nk,ik->ni", np.atleast_2d(np.asarray(qdd, dtype=float)), J)
 
 
 def peak_to_peak_values(a: ArrayLike) -> np.ndarray:
