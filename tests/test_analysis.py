@@ -144,3 +144,49 @@ def test_mimo_unstable_detected(params):
     heavy = dataclasses.replace(d, params=params)
     r = mimo_closed_loop(heavy)
     assert not r.stable and r.slowest_pole.real > 0
+
+
+# -- the numpy-only closed loop of a sweep's per-case check -------------------------------------
+
+
+@pytest.mark.parametrize(
+    "loads", [(), (Load(640.0, (0.15, -0.1, -1.25)),), (Load(80.0, (0.0, 0.1, -1.25)),) * 2]
+)
+def test_car_matrices_are_car_model_exactly(params, topology, loads):
+    from magguide.control.analysis import car_matrices
+    from magguide.model.linear import car_model
+
+    for p in (params, params.with_overrides({"magnet": {"temperature": 73.5}})):
+        loads = tuple(dataclasses.replace(ld, position=(*ld.position[:2], p.geometry.floor_height))
+                      for ld in loads)  # fmt: skip
+        A, B = car_matrices(p, topology, loads)
+        car = car_model(p, topology, loads).system
+        assert np.array_equal(A, car.A) and np.array_equal(B, car.B)
+
+
+@pytest.mark.parametrize("name", ["paper", "paper_10k", "paper_10k_delay", "lqr_10k", "zp"])
+def test_mimo_stability_is_mimo_closed_loop_exactly(designs, params, topology, name):
+    from magguide.control.analysis import mimo_stability
+    from magguide.control.design import Design
+
+    d = design_controller(sample_rate=10e3, zero_power=True) if name == "zp" else designs[name]
+    load = Load(900.0, (-0.17, 0.14, params.geometry.floor_height))
+    for p, loads in ((params, ()), (params.with_overrides({"magnet": {"temperature": -15.0}}),
+                                    (load,))):  # fmt: skip
+        fb = d.feedback
+        plain = Design(
+            method="given", sample_rate=fb.sample_rate, delay=fb.delay, coordinates=(),
+            feedback=fb, params=p, topology=topology, loads=loads,
+        )  # fmt: skip
+        ref = mimo_closed_loop(plain, loads)
+        stable, slowest = mimo_stability(fb, p, topology, loads)
+        assert stable == ref.stable and slowest == ref.slowest_pole
+
+
+def test_mimo_stability_sees_an_unstable_loop(designs, params, topology):
+    from magguide.control.analysis import mimo_stability
+
+    fb = designs["paper_10k"].feedback
+    weak = dataclasses.replace(fb, gains=fb.gains * 0.05)
+    stable, slowest = mimo_stability(weak, params, topology)
+    assert not stable and slowest.real > 0

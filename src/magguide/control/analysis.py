@@ -363,7 +363,7 @@ def mimo_closed_loop(
     >>> r.stable, r.poles.size
     (True, 30)
     """
-    from ..model.linear import car_model, discretize_plant
+    from ..model.linear import car_model
 
     if plant is None:
         car = car_model(
@@ -371,9 +371,62 @@ def mimo_closed_loop(
         )
         plant = (car.system.A, car.system.B)
     A, B = np.asarray(plant[0], dtype=float), np.asarray(plant[1], dtype=float)
-    topo = design.topology
+    loop = _closed_loop(
+        A, B, design.topology, design.gains, design.feedback.zero_power, design.sample_rate,
+        design.delay,
+    )  # fmt: skip
+    Acl, Bu, dt = loop.matrix, loop.input, loop.dt
     nm = B.shape[1]
-    K = design.gains
+    Bcl = np.vstack([Bu, np.zeros((Acl.shape[0] - A.shape[0], nm))])
+    system = ct.ss(
+        Acl, Bcl, np.eye(Acl.shape[0]), np.zeros((Acl.shape[0], nm)), dt, name="mimo_closed_loop"
+    )
+    return MimoResult(
+        poles=loop.poles,
+        poles_z=loop.poles_z,
+        stable=loop.stable,
+        slowest_pole=loop.slowest_pole,
+        system=system,
+    )
+
+
+@dataclass(frozen=True)
+class _Loop:
+    """The MIMO closed loop as plain arrays (what :class:`MimoResult` is built from)."""
+
+    matrix: np.ndarray  # A_cl (continuous) or Φ_cl (digital)
+    input: np.ndarray  # B (continuous) or Γ (digital) of the plant, per magnet voltage
+    dt: float  # 0 (continuous) or T [s]
+    poles: np.ndarray
+    poles_z: np.ndarray | None
+    stable: bool
+    slowest_pole: complex
+
+
+@dataclass(frozen=True)
+class _Plain:
+    """(A, B) where :func:`magguide.model.linear.discretize_plant` wants a StateSpace: it
+    reads ``.A`` and ``.B`` only (a ``control.ss`` costs ~0.2 ms to build)."""
+
+    A: np.ndarray
+    B: np.ndarray
+
+
+def _closed_loop(
+    A: np.ndarray,
+    B: np.ndarray,
+    topo,
+    K: np.ndarray,
+    zero_power: bool,
+    sample_rate: float | None,
+    delay: bool,
+) -> _Loop:
+    """The closed loop of :func:`mimo_closed_loop` in numpy only (no ``control`` objects):
+    the plant (A, B) in the states and inputs of :func:`magguide.model.linear.car_model`,
+    the gains ``K`` (6 × 4, or 6 × 5 with ``delay``) through the topology ``topo``."""
+    from ..model.linear import discretize_plant
+
+    nm = B.shape[1]
     # measurement and transformation: q̃ = J⁺ J q, q̃̇ = J⁺ J q̇, Θ̃ = J⁺ S ΔΘ
     Jp, J, S = topo.J_pinv, topo.J, topo.pair_matrix
     meas_q = np.zeros((6, 12 + nm))
@@ -386,9 +439,9 @@ def mimo_closed_loop(
     # Ũ = −K1 z − (K2 q̃ + K3 q̃̇ + K4 Θ̃)  [− K5 Ũ_prev]
     Kx = np.diag(K[:, 1]) @ meas_q + np.diag(K[:, 2]) @ meas_qd + np.diag(K[:, 3]) @ meas_th
     Kz = np.diag(K[:, 0])
-    integrated = meas_th if design.feedback.zero_power else meas_q  # ż = Θ̃ or q̃
+    integrated = meas_th if zero_power else meas_q  # ż = Θ̃ or q̃
     nx = A.shape[0]
-    if design.sample_rate is None:
+    if sample_rate is None:
         Acl = np.block(
             [
                 [A - B @ to_magnets @ Kx, -B @ to_magnets @ Kz],
@@ -398,12 +451,12 @@ def mimo_closed_loop(
         poles = np.linalg.eigvals(Acl)
         poles_z = None
         stable = bool(np.all(poles.real < 0))
-        dt = 0
+        dt, Bu = 0, B
     else:
-        T = 1.0 / design.sample_rate
-        Phi, Gam = discretize_plant(ct.ss(A, B, np.eye(nx), 0.0), T)
+        T = 1.0 / sample_rate
+        Phi, Gam = discretize_plant(_Plain(A, B), T)
         GU = Gam @ to_magnets
-        if design.delay:
+        if delay:
             K5 = np.diag(K[:, 4])
             Acl = np.block(
                 [
@@ -422,17 +475,66 @@ def mimo_closed_loop(
         poles_z = np.linalg.eigvals(Acl)
         stable = bool(np.all(np.abs(poles_z) < 1.0))
         poles = z_to_s(poles_z, T)
-        dt = T
-    n_extra = Acl.shape[0] - nx
-    Bcl = np.vstack([B if dt == 0 else Gam, np.zeros((n_extra, nm))])
-    system = ct.ss(
-        Acl, Bcl, np.eye(Acl.shape[0]), np.zeros((Acl.shape[0], nm)), dt, name="mimo_closed_loop"
-    )
+        dt, Bu = T, Gam
     finite = poles[np.isfinite(poles.real)]
     slowest = complex(finite[np.argmax(finite.real)]) if finite.size else complex(-math.inf)
-    return MimoResult(
-        poles=poles, poles_z=poles_z, stable=stable, slowest_pole=slowest, system=system
-    )
+    return _Loop(Acl, Bu, dt, poles, poles_z, stable, slowest)
+
+
+def mimo_stability(feedback, params, topology, loads: Sequence[Load] = ()) -> tuple[bool, complex]:
+    """``(stable, slowest_pole)`` of :func:`mimo_closed_loop` for the law ``feedback`` (a
+    :class:`~magguide.control.law.StateFeedback`) on the car with ``params``, ``topology``
+    and ``loads``, without building python-control objects: the same closed-loop matrix,
+    the same eigenvalues (a sweep's per-case check; measured: 1.2 → 0.55 ms per case).
+
+    Examples
+    --------
+    >>> from magguide import default_params
+    >>> from magguide.control.design import design_controller
+    >>> from magguide.model.topology import default_topology
+    >>> d = design_controller(sample_rate=10e3)
+    >>> stable, pole = mimo_stability(d.feedback, default_params(), default_topology())
+    >>> stable, pole == mimo_closed_loop(d).slowest_pole
+    (True, True)
+    """
+    A, B = car_matrices(params, topology, loads)
+    loop = _closed_loop(
+        A, B, topology, np.asarray(feedback.gains), feedback.zero_power, feedback.sample_rate,
+        feedback.delay,
+    )  # fmt: skip
+    return loop.stable, loop.slowest_pole
+
+
+def car_matrices(params, topology, loads: Sequence[Load] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of :func:`magguide.model.linear.car_model` ``(params, topology, loads).system``,
+    the same arrays, without its ``control.StateSpace`` (~0.25 ms to build).
+
+    ``tests/test_analysis.py`` checks them against ``car_model`` element by element.
+    """
+    from ..model.carbody import mass_matrix, structural_damping, structural_stiffness
+    from ..model.linear import tension_stiffness
+    from ..model.magnet import linearize
+
+    p, topo = params, topology
+    lin = linearize(p)
+    n_turns, R = p.coil.turns, p.coil.resistance
+    G = topo.gap_jacobian
+    nm = G.shape[0]
+    M = mass_matrix(p, loads)
+    Minv = np.linalg.inv(M)
+    Ks, Cs = structural_stiffness(p), structural_damping(p)
+    n_phi = n_turns * lin.Phi_theta
+    # as in car_model, operation by operation (the same rounding)
+    A = np.zeros((12 + nm, 12 + nm))
+    A[:6, 6:12] = np.eye(6)
+    A[6:12, :6] = Minv @ (-lin.F_delta * G.T @ G - Ks - tension_stiffness(p, topo))
+    A[6:12, 6:12] = -Minv @ Cs
+    A[6:12, 12:] = Minv @ (lin.F_theta * G.T)
+    A[12:, 6:12] = n_turns * lin.Phi_delta * G / n_phi
+    A[12:, 12:] = -(R / n_turns) / n_phi * np.eye(nm)
+    B = np.zeros((12 + nm, nm))
+    B[12:, :] = np.eye(nm) / n_phi
+    return A, B
 
 
 # -- the full car under the engine's controller ------------------------------------------------

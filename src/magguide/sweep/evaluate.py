@@ -254,9 +254,9 @@ def linear_stability(
     """``stable`` and ``slowest_pole`` [rad/s, real part] of the full linearised car with
     ``params`` and ``loads`` under the law ``feedback`` (:func:`magguide.control.analysis.mimo_closed_loop`).
 
-    The closed loop needs the law and the plant only, so a :class:`~magguide.control.design.Design`
-    without its per-coordinate designs (which hold unpicklable python-control objects)
-    carries them.
+    The closed loop needs the law and the plant only
+    (:func:`magguide.control.analysis.mimo_stability`: the same closed-loop matrix and
+    eigenvalues, without python-control objects).
 
     Examples
     --------
@@ -267,21 +267,14 @@ def linear_stability(
     >>> r["stable"], round(r["slowest_pole"], 2)
     (True, -5.77)
     """
-    from ..control.analysis import mimo_closed_loop
-    from ..control.design import Design
+    from ..control.analysis import mimo_stability
 
-    plant = Design(
-        method="given",
-        sample_rate=feedback.sample_rate,
-        delay=feedback.delay,
-        coordinates=(),
-        feedback=feedback,
-        params=params,
-        topology=default_topology(params.geometry),
-        loads=tuple(loads),
+    # the closed loop of mimo_closed_loop in numpy only: its three control.ss objects
+    # were most of the check (measured: 1.2 → 0.55 ms per case of wall-impact-mc)
+    stable, slowest = mimo_stability(
+        feedback, params, default_topology(params.geometry), tuple(loads)
     )
-    result = mimo_closed_loop(plant, loads)
-    return {"stable": bool(result.stable), "slowest_pole": float(result.slowest_pole.real)}
+    return {"stable": bool(stable), "slowest_pole": float(slowest.real)}
 
 
 def _gap_offsets(rails: tuple[float, ...], topology) -> np.ndarray:
