@@ -97,3 +97,15 @@ def test_figures(wall):
     ax = wall.plot_deviations().axes[0]
     x_line = ax.lines[0]
     assert np.allclose(x_line.get_ydata(), wall.q[:, 0] * 1e3)  # millimetres
+
+
+@pytest.mark.parametrize("start", [None, 0.05])
+def test_metrics_without_per_magnet_power_are_the_same_numbers(wall, start):
+    """The sweep's metrics (no per-magnet power integrals) equal the full ones otherwise."""
+    import dataclasses
+
+    full, lean = wall.power(start=start), wall._power(start, per_magnet=False)
+    assert lean.per_magnet == {} and len(full.per_magnet) == 12
+    assert dataclasses.replace(full, per_magnet={}) == lean
+    m, quick = wall.metrics(), wall._metrics(0.02, per_magnet=False)
+    assert dataclasses.replace(m, power=dataclasses.replace(m.power, per_magnet={})) == quick

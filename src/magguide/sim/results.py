@@ -461,6 +461,12 @@ class Results:
     def power(self, start: float | None = None) -> PowerMetrics:
         """The power block of the run (see :class:`PowerMetrics`), from ``start`` [s] on
         (default: the whole run)."""
+        return self._power(start, per_magnet=True)
+
+    def _power(self, start: float | None, per_magnet: bool) -> PowerMetrics:
+        """:meth:`power`; without ``per_magnet`` its ``per_magnet`` is left empty (a sweep
+        keeps the totals only: the twelve columns' integrals were half of the metrics,
+        measured 0.5 → 0.1 ms per 1 s case), every other value the same."""
         k = 0 if start is None else int(np.searchsorted(self.time, start - 1e-9))
         t = self.time[k:]
         coil = self.energy[k:, ACCUMULATORS.index("coil_loss")]
@@ -470,7 +476,7 @@ class Results:
         window = min(self.holding_window, duration)
         holding = _window_mean(t, coil, window)
         per = {}
-        for j, name in enumerate(self.magnet_names):  # column by column: long runs
+        for j, name in enumerate(self.magnet_names if per_magnet else ()):  # column by column
             p_j = self.coil_resistance * self.currents[k:, j] ** 2
             e_j = _cumulative(t, p_j)
             if self.step_max_current.size and k == 0:  # the largest current at any step
@@ -520,6 +526,11 @@ class Results:
 
     def metrics(self, band: float = SETTLING_BAND) -> Metrics:
         """Peak, settling and limit metrics of the run (see the module docstring)."""
+        return self._metrics(band, per_magnet=True)
+
+    def _metrics(self, band: float, per_magnet: bool) -> Metrics:
+        """:meth:`metrics`, the power block's ``per_magnet`` left empty unless ``per_magnet``
+        (see :meth:`_power`)."""
         coords = {
             name: settling(self.time, self.q[:, i], self.disturbance_start, band)
             for i, name in enumerate(COORDINATES)
@@ -558,7 +569,7 @@ class Results:
             disturbance_start=self.disturbance_start,
             completed=self.completed,
             events=self.events,
-            power=self.power(),
+            power=self._power(None, per_magnet),
             offset_limit=self.offset_limit,
         )
 

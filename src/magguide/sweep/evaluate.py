@@ -164,14 +164,16 @@ class SimulationEvaluator:
         self, case: Case, params: Params, feedback: StateFeedback, load: Load | None
     ) -> dict[str, Any]:
         """Nonlinear metrics of the case (flattened, :data:`~magguide.sweep.cases.METRICS`)."""
+        from ..sim.results import SETTLING_BAND
+
         res, settle = self.run(case, params, feedback, load)
         if not res.completed:
             raise CaseFailure(f"diverged: {res.stop_reason}", _partial(res))
         values = (
             windowed_metrics(res, settle, self.scenario.disturbance_start)
             if settle > 0
-            else flatten(res.metrics())
-        )
+            else flatten(res._metrics(SETTLING_BAND, per_magnet=False))
+        )  # the metrics without the power block's per-magnet integrals, which flatten drops
         values["touchdown_time"] = touchdown_time(res, settle)
         return values
 
@@ -365,7 +367,7 @@ def windowed_metrics(res, settle: float, start: float) -> dict[str, Any]:
         out[f"{name}.peak"] = c.peak
         out[f"{name}.t_peak"] = c.t_peak
         out[f"{name}.settling_time"] = math.inf if c.settling_time is None else c.settling_time
-    out.update(_power_values(res.power(start=settle), res.offset_limit))
+    out.update(_power_values(res._power(settle, per_magnet=False), res.offset_limit))
     return out
 
 
