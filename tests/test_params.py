@@ -90,3 +90,53 @@ def test_bad_input_is_one_line_naming_the_field(tmp_path, toml, expected):
 def test_missing_file():
     with pytest.raises(ConfigError, match="not found"):
         load_params("/nonexistent/magguide.toml")
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"magnet": {"temperature": 71.25}},
+        {"magnet": {"temperature": -20.0, "remanence": 1.3}, "car": {"mass": 1000.0}},
+        {"controller": {"sample_rate": 5e3}},
+        {"car": {"inertia": [[700.0, 1.0, 0.0], [1.0, 735.0, 0.0], [0.0, 0.0, 255.0]]}},
+        {"sensors": {"accelerometers": {"axes": ["x"]}}},  # nested: the full path
+        {},
+    ],
+)
+def test_with_overrides_fast_path_equals_the_full_validation(params, overrides):
+    """Validating only the changed sections gives the Params the full validation gives."""
+    from magguide.params import _deep_merge, params_from_dict
+
+    try:
+        full = params_from_dict(_deep_merge(params.model_dump(), overrides))
+    except ConfigError as exc:
+        with pytest.raises(ConfigError) as got:
+            params.with_overrides(overrides)
+        assert str(got.value) == str(exc)
+        return
+    fast = params.with_overrides(overrides)
+    assert fast == full and fast.model_dump() == full.model_dump()
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"magnet": {"temperature": 500.0}},
+        {"magnet": {"temperatur": 50.0}},
+        {"magnet": {"temperature": True}},
+        {"magnet": {"temperature": float("nan")}},
+        {"magnet": {"temperature": 200.0, "remanence_temperature_coefficient": -0.01}},
+        {"gap": {"backup": 3.5e-3}},  # a check of the whole set
+        {"car": {"center_of_gravity": [5.0, 0.0, 0.0]}},
+        {"nosuch": {"a": 1.0}},
+        {"car": 5.0},
+    ],
+)
+def test_with_overrides_fast_path_fails_with_the_full_messages(params, overrides):
+    from magguide.params import _deep_merge, params_from_dict
+
+    with pytest.raises(ConfigError) as full:
+        params_from_dict(_deep_merge(params.model_dump(), overrides))
+    with pytest.raises(ConfigError) as fast:
+        params.with_overrides(overrides)
+    assert str(fast.value) == str(full.value)
