@@ -151,7 +151,21 @@ def prepare(
     """Resolve scenario, parameters and controller into an engine ready to run."""
     if sensors is not None:
         check_type(sensors, SensorChain, "sensors", "a magguide SensorChain or None")
-    sc = _scenario(scenario, duration)
+    return _prepare(_scenario(scenario, duration), params, controller, sensors, anti_windup)
+
+
+def _prepare(
+    sc: Scenario,
+    params: Params | None,
+    controller,
+    sensors: SensorChain | None,
+    anti_windup: bool,
+    standing: tuple[LoadSpec, ...] = (),
+) -> Setup:
+    """:func:`prepare` of the scenario ``sc`` with the loads ``standing`` (start 0) added in
+    front of its own: the Setup of ``replace(sc, loads=standing + sc.loads)``, with the
+    scenario snapped to the step grid once for all cases (a load at t = 0 is on the grid;
+    measured: 0.15 ms per sweep case for snapping and validating each case's scenario)."""
     p = sc.apply_parameters(params)
     topo = default_topology(p.geometry)
     fb, label = resolve_feedback(controller, p, topo)
@@ -159,6 +173,8 @@ def prepare(
     sample_time = fb.sample_time if comfort or fb.digital else 1.0 / p.controller.sample_rate
     grid = StepGrid.build(sample_time, p.simulation.step, p.simulation.output_rate, sc.duration)
     snapped = sc.snapped(grid.step)  # forces and loads after the end simply never act
+    if standing:
+        snapped = replace(snapped, loads=standing + snapped.loads)
     inputs = snapped.resolve(p)
     joins = [(grid.step_of(t), load) for t, load in inputs.loads]
     if comfort:  # standstill: ρ = 1 (the stiff law), no motor ripple to feed forward
@@ -440,21 +456,26 @@ def case_setup(sc: Scenario, case: BatchCase, controller, start: str = "equilibr
         LoadSpec(ld.mass, position=ld.position, start=0.0, label=f"standing load {i + 1}")
         for i, ld in enumerate(case.loads)
     )
-    run_sc = replace(sc, loads=standing + sc.loads) if standing else sc
-    setup = prepare(run_sc, params=case.params, controller=controller)
+    sc = load_scenario(sc)
+    setup = _prepare(sc, case.params, controller, None, True, standing)
     engine = setup.engine
     rails = case.rail_offsets is not None and bool(np.any(case.rail_offsets))
+    changes: dict[str, Any] = {}  # one new Engine for all of them
     if rails:
         offsets = np.asarray(case.rail_offsets, dtype=float)
-        engine = replace(engine, inputs=RailShift(setup.inputs, offsets))
+        changes["inputs"] = RailShift(setup.inputs, offsets)
     if case.sensors is not None:
-        engine = replace(engine, sensors=case.sensors)
+        changes["sensors"] = case.sensors
+    if changes:
+        engine = replace(engine, **changes)
     if start == "equilibrium" and (standing or rails):
         engine = replace(engine, start=static_equilibrium(engine, params=setup.params))
         # standing from the start, at rest: the loads are no disturbance of the scenario
         ends = [f.end for f in sc.forces if f.end is not None]
-        setup = replace(setup, disturbance=(sc.disturbance_start, max(ends) if ends else None))
-    return replace(setup, engine=engine)
+        return replace(
+            setup, engine=engine, disturbance=(sc.disturbance_start, max(ends) if ends else None)
+        )
+    return replace(setup, engine=engine) if engine is not setup.engine else setup
 
 
 def _scenario(scenario: str | Scenario, duration: float | None) -> Scenario:
