@@ -321,3 +321,27 @@ def test_accepted_edge_values_run_with_finite_results(cli, tmp_path):
 
     data = json.loads(out)
     assert all(np.isfinite(v) for v in (data["min_gap"], data["max_current"]))
+
+
+def test_check_memory_reads_again_unless_far_below_a_recent_reading(monkeypatch):
+    """A small request after a recent reading is not read again; a larger one, or one after
+    the reading changed hands (a patched available_memory), is, and is refused by it."""
+    from magguide import validation
+
+    reads = []
+
+    def fake():
+        reads.append(1)
+        return 1000 * 2**20
+
+    monkeypatch.setattr(validation, "available_memory", fake)
+    validation.check_memory(2**20, "a", "b")  # a new source: read
+    validation.check_memory(2**20, "a", "b")  # 1 MiB ≤ 1 % of 1000 MiB a moment ago
+    assert len(reads) == 1
+    validation.check_memory(100 * 2**20, "a", "b")  # above 1 %: read again, fits
+    assert len(reads) == 2
+    with pytest.raises(ConfigError, match="would need about 600 MiB"):
+        validation.check_memory(600 * 2**20, "a", "b")
+    monkeypatch.setattr(validation, "available_memory", lambda: 2**20)
+    with pytest.raises(ConfigError):
+        validation.check_memory(2**20, "a", "b")  # another source: read, refused

@@ -35,6 +35,7 @@ import math
 import numbers
 import os
 import re
+import time
 import tomllib
 import typing
 import warnings
@@ -686,12 +687,31 @@ def check_memory(nbytes: int, what: str, advice: str) -> None:
     ConfigError
         One line with the estimate, the memory available and the advice.
     """
-    limit = MEMORY_FRACTION * available_memory()
+    now = time.monotonic()
+    source, when, recent = _RECENT_MEMORY
+    if source is available_memory and now - when < RECENT_MEMORY_AGE:
+        if nbytes <= SMALL_REQUEST * recent:
+            return  # far below the limit of a reading a moment ago
+    available = available_memory()
+    _RECENT_MEMORY[:] = [available_memory, now, available]
+    limit = MEMORY_FRACTION * available
     if nbytes > limit:
         raise ConfigError(
             f"{what} would need about {format_bytes(nbytes)} of memory, "
             f"{format_bytes(available_memory())} is available: {advice}"
         )
+
+
+RECENT_MEMORY_AGE = 1.0
+"""Seconds a reading of the available memory stands for requests far below it."""
+
+SMALL_REQUEST = 0.01
+"""Share of a recent reading below which :func:`check_memory` does not read the memory again:
+a sweep's cases check their few MB each (measured: 0.12 ms per case reading
+``/proc/meminfo``); a refusal always comes from a fresh reading."""
+
+_RECENT_MEMORY: list[Any] = [None, -math.inf, 0]
+"""[the function read, time.monotonic() of the reading, bytes available then]."""
 
 
 def check_run_memory(
