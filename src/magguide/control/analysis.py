@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import control as ct
 import numpy as np
 
+from .._cache import Memo
 from .poles import balancing, z_to_s
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -427,19 +428,13 @@ def _closed_loop(
     from ..model.linear import discretize_plant
 
     nm = B.shape[1]
-    # measurement and transformation: q̃ = J⁺ J q, q̃̇ = J⁺ J q̇, Θ̃ = J⁺ S ΔΘ
-    Jp, J, S = topo.J_pinv, topo.J, topo.pair_matrix
-    meas_q = np.zeros((6, 12 + nm))
-    meas_q[:, :6] = Jp @ J
-    meas_qd = np.zeros((6, 12 + nm))
-    meas_qd[:, 6:12] = Jp @ J
-    meas_th = np.zeros((6, 12 + nm))
-    meas_th[:, 12:] = Jp @ S
-    to_magnets = S.T @ J  # Ũ (6) → U_magnets (12)
-    # Ũ = −K1 z − (K2 q̃ + K3 q̃̇ + K4 Θ̃)  [− K5 Ũ_prev]
-    Kx = np.diag(K[:, 1]) @ meas_q + np.diag(K[:, 2]) @ meas_qd + np.diag(K[:, 3]) @ meas_th
-    Kz = np.diag(K[:, 0])
-    integrated = meas_th if zero_power else meas_q  # ż = Θ̃ or q̃
+    K = np.asarray(K, dtype=float)
+    key = (topo, K.shape, K.tobytes(), bool(zero_power), nm)
+    try:
+        law = _LAWS.get(key, lambda: _law_matrices(topo, K, zero_power, nm))
+    except TypeError:  # a topology that cannot be hashed
+        law = _law_matrices(topo, K, zero_power, nm)
+    Kx, Kz, integrated, to_magnets = law
     nx = A.shape[0]
     if sample_rate is None:
         Acl = np.block(
@@ -479,6 +474,31 @@ def _closed_loop(
     finite = poles[np.isfinite(poles.real)]
     slowest = complex(finite[np.argmax(finite.real)]) if finite.size else complex(-math.inf)
     return _Loop(Acl, Bu, dt, poles, poles_z, stable, slowest)
+
+
+def _law_matrices(topo, K: np.ndarray, zero_power: bool, nm: int) -> tuple[np.ndarray, ...]:
+    """(Kx, Kz, integrated, to_magnets) of :func:`_closed_loop`: the law through the
+    topology, the same for every case of a sweep with one design (kept in :data:`_LAWS`)."""
+    # measurement and transformation: q̃ = J⁺ J q, q̃̇ = J⁺ J q̇, Θ̃ = J⁺ S ΔΘ
+    Jp, J, S = topo.J_pinv, topo.J, topo.pair_matrix
+    meas_q = np.zeros((6, 12 + nm))
+    meas_q[:, :6] = Jp @ J
+    meas_qd = np.zeros((6, 12 + nm))
+    meas_qd[:, 6:12] = Jp @ J
+    meas_th = np.zeros((6, 12 + nm))
+    meas_th[:, 12:] = Jp @ S
+    to_magnets = S.T @ J  # Ũ (6) → U_magnets (12)
+    # Ũ = −K1 z − (K2 q̃ + K3 q̃̇ + K4 Θ̃)  [− K5 Ũ_prev]
+    Kx = np.diag(K[:, 1]) @ meas_q + np.diag(K[:, 2]) @ meas_qd + np.diag(K[:, 3]) @ meas_th
+    Kz = np.diag(K[:, 0])
+    integrated = meas_th if zero_power else meas_q  # ż = Θ̃ or q̃
+    out = (Kx, Kz, integrated, to_magnets)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+_LAWS: Memo[tuple[np.ndarray, ...]] = Memo(32)
 
 
 def mimo_stability(feedback, params, topology, loads: Sequence[Load] = ()) -> tuple[bool, complex]:
