@@ -270,12 +270,13 @@ def settling(
     """
     t = np.asarray(t, dtype=float)
     dev = np.asarray(dev, dtype=float)
-    k = int(np.argmax(np.abs(dev)))
+    size = np.abs(dev)  # once for both (six per case of a sweep)
+    k = int(np.argmax(size))
     peak = float(dev[k])
     if peak == 0.0:
         return CoordinateMetrics(0.0, float(t[0]), 0.0)
     limit = band * abs(peak)
-    outside = np.flatnonzero(np.abs(dev) > limit)
+    outside = np.flatnonzero(size > limit)
     last = int(outside[-1])
     if last == len(t) - 1:
         return CoordinateMetrics(peak, float(t[k]), None)
