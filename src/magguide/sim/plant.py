@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -176,8 +177,8 @@ _PLANTS: Memo[PlantModel] = Memo(64)
 _GEOMETRY: Memo[tuple] = Memo(16)
 
 
-def _new_plant_model(params: Params, topology: Topology) -> PlantModel:
-    mag = HybridMagnet.from_params(params)
+def _layout_arrays(topology: Topology) -> dict[str, Any]:
+    """The :class:`PlantModel` fields that depend on the topology alone."""
     keys: list[tuple[float, float, float, int]] = []
     mag_point = []
     for a in topology.actuators:
@@ -185,11 +186,34 @@ def _new_plant_model(params: Params, topology: Topology) -> PlantModel:
         if key not in keys:
             keys.append(key)
         mag_point.append(keys.index(key))
-    points = np.array([k[:3] for k in keys], dtype=float)
-    point_half = np.array([k[3] for k in keys], dtype=float)
     n_pairs = topology.n_pairs
-    pair_pos = np.array([topology._pair_members(k)[0] for k in range(n_pairs)], dtype=np.int64)
-    pair_neg = np.array([topology._pair_members(k)[1] for k in range(n_pairs)], dtype=np.int64)
+    return {
+        "points": np.array([k[:3] for k in keys], dtype=float),
+        "point_half": np.array([k[3] for k in keys], dtype=float),
+        "mag_point": np.array(mag_point, dtype=np.int64),
+        "mag_normal": np.array([a.direction for a in topology.actuators], dtype=float),
+        "mag_pair": topology.pair_of.astype(np.int64),
+        "mag_sign": topology.sign_of.astype(float),
+        "pair_pos": np.array(
+            [topology._pair_members(k)[0] for k in range(n_pairs)], dtype=np.int64
+        ),
+        "pair_neg": np.array(
+            [topology._pair_members(k)[1] for k in range(n_pairs)], dtype=np.int64
+        ),
+        "names": tuple(a.name for a in topology.actuators),
+    }
+
+
+_LAYOUTS: Memo[dict[str, Any]] = Memo(16)
+
+
+def _new_plant_model(params: Params, topology: Topology) -> PlantModel:
+    mag = HybridMagnet.from_params(params)
+    try:  # the same for every case of a sweep (measured: 0.04 of its 0.06 ms per case)
+        arrays = _LAYOUTS.get(topology, lambda: _layout_arrays(topology))
+    except TypeError:  # a topology that cannot be hashed
+        arrays = _layout_arrays(topology)
+    points = arrays["points"]
     consts = np.zeros(layout._N_CONST)
     consts[layout._C_DELTA0] = params.gap.nominal
     consts[layout._C_RM_PM] = mag.magnet_reluctance
@@ -209,18 +233,10 @@ def _new_plant_model(params: Params, topology: Topology) -> PlantModel:
     consts[layout._C_CB] = params.gap.backup_damping
     consts[layout._C_NPTS] = points.shape[0]
     plant = PlantModel(
-        points=points,
-        point_half=point_half,
-        mag_point=np.array(mag_point, dtype=np.int64),
-        mag_normal=np.array([a.direction for a in topology.actuators], dtype=float),
-        mag_pair=topology.pair_of.astype(np.int64),
-        mag_sign=topology.sign_of.astype(float),
-        pair_pos=pair_pos,
-        pair_neg=pair_neg,
+        **arrays,
         consts=consts,
         Ks=structural_stiffness(params),
         Cs=structural_damping(params),
-        names=tuple(a.name for a in topology.actuators),
         magnet=mag,
         flux0=float(mag.flux(params.gap.nominal, 0.0)),
     )
