@@ -180,3 +180,57 @@ def test_touchdown_is_timed_in_scenario_time(tmp_path):
     assert out["reason"][0] == f"touchdown: a backup guide touched at t = {t_impact:.4g} s"
     assert out["reason"][1].endswith("(while settling under the load)")
     assert all(0 < g < 0.5e-3 for g in out["min_gap"])  # on the backup guides, finite
+
+
+def test_fast_case_path_equals_the_plain_evaluation():
+    """Cases of the Monte Carlo example through the evaluator's fast path (sections-only
+    validation, the numpy MIMO check, the scenario snapped once, the lean metrics) give the
+    very numbers of the plain path built from the public pieces: the full parameter
+    validation, ``mimo_closed_loop`` of a Design, ``prepare`` of the scenario with the load
+    standing, ``static_equilibrium``, ``run_setup`` and ``Results.metrics``."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from magguide.control.design import Design
+    from magguide.model.carbody import Load
+    from magguide.params import _deep_merge, params_from_dict
+    from magguide.sim.equilibrium import static_equilibrium
+    from magguide.sim.scenarios import LoadSpec
+    from magguide.sim.simulation import prepare, run_setup
+    from magguide.sweep import load_sweep
+    from magguide.sweep.evaluate import touchdown_time
+    from magguide.sweep.sampling import case_values
+
+    root = Path(__file__).resolve().parents[2]
+    spec = load_sweep(root / "examples" / "sweeps" / "wall-impact-mc.toml").with_changes(
+        cases=4, duration=0.4
+    )
+    ev = build_evaluator(spec)
+    values = case_values(spec, range(4))
+    fb = ev.feedback
+    for i in range(4):
+        case = Case(i, {k: float(values[k][i]) for k in spec.keys})
+        got = ev(case)
+        # the plain path
+        p = params_from_dict(_deep_merge(ev.base.model_dump(), case.param_overrides()))
+        assert p == ev.case_params(case)
+        v = case.values
+        load = Load(v["load.mass"], (v["load.x"], v["load.y"], p.geometry.floor_height))
+        topo = default_topology(p.geometry)
+        design = Design("given", fb.sample_rate, fb.delay, (), fb, p, topo, (load,))
+        lin = mimo_closed_loop(design, (load,))
+        standing = LoadSpec(load.mass, position=load.position, start=0.0, label="standing load 1")
+        sc = replace(ev.scenario, loads=(standing, *ev.scenario.loads))
+        setup = prepare(sc, params=p, controller=fb)
+        engine = replace(setup.engine, start=static_equilibrium(setup.engine, params=p))
+        ends = [f.end for f in ev.scenario.forces if f.end is not None]
+        setup = replace(
+            setup, engine=engine, disturbance=(ev.scenario.disturbance_start, max(ends))
+        )
+        res = run_setup(setup, chunk_time=np.inf)
+        want = {"stable": lin.stable, "slowest_pole": lin.slowest_pole.real}
+        want.update(flatten(res.metrics()), touchdown_time=touchdown_time(res))
+        assert set(got) == set(want)
+        for name, value in want.items():
+            same = value == got[name] or (math.isnan(value) and math.isnan(got[name]))
+            assert same, (i, name, got[name], value)
