@@ -501,6 +501,20 @@ def _law_matrices(topo, K: np.ndarray, zero_power: bool, nm: int) -> tuple[np.nd
 _LAWS: Memo[tuple[np.ndarray, ...]] = Memo(32)
 
 
+def _car_constants(params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The empty car's mass matrix, K_s and C_s (read-only; they depend on the car and
+    torsion sections only)."""
+    from ..model.carbody import empty_car_mass_matrix, structural_damping, structural_stiffness
+
+    out = (empty_car_mass_matrix(params), structural_stiffness(params), structural_damping(params))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+_CARS: Memo[tuple[np.ndarray, np.ndarray, np.ndarray]] = Memo(64)
+
+
 def mimo_stability(feedback, params, topology, loads: Sequence[Load] = ()) -> tuple[bool, complex]:
     """``(stable, slowest_pole)`` of :func:`mimo_closed_loop` for the law ``feedback`` (a
     :class:`~magguide.control.law.StateFeedback`) on the car with ``params``, ``topology``
@@ -531,23 +545,33 @@ def car_matrices(params, topology, loads: Sequence[Load] = ()) -> tuple[np.ndarr
 
     ``tests/test_analysis.py`` checks them against ``car_model`` element by element.
     """
-    from ..model.carbody import mass_matrix, structural_damping, structural_stiffness
-    from ..model.linear import tension_stiffness
+    from ..model.carbody import Load, load_mass_matrix
+    from ..model.linear import _unit_tension
     from ..model.magnet import linearize
+    from ..params import section_key
+    from ..validation import check_type
 
     p, topo = params, topology
     lin = linearize(p)
     n_turns, R = p.coil.turns, p.coil.resistance
     G = topo.gap_jacobian
     nm = G.shape[0]
-    M = mass_matrix(p, loads)
+    # mass_matrix(p, loads), with the empty car's matrix and K_s, C_s kept per car section
+    # (measured with the kept tension unit below: car_matrices 0.28 → 0.2 ms per case)
+    M, Ks, Cs = _CARS.get(section_key(p, ("car", "torsion")), lambda: _car_constants(p))
+    for load in check_type(loads, Sequence, "loads", "a sequence of Load"):
+        check_type(load, Load, "loads", "a sequence of Load")
+        M = M + load_mass_matrix(load)
     Minv = np.linalg.inv(M)
-    Ks, Cs = structural_stiffness(p), structural_damping(p)
     n_phi = n_turns * lin.Phi_theta
+    try:  # tension_stiffness(p, topo), with the linearisation made above
+        K_T = lin.F0 * _unit_tension(topo)
+    except TypeError:  # a topology that cannot be hashed
+        K_T = lin.F0 * _unit_tension.__wrapped__(topo)
     # as in car_model, operation by operation (the same rounding)
     A = np.zeros((12 + nm, 12 + nm))
     A[:6, 6:12] = np.eye(6)
-    A[6:12, :6] = Minv @ (-lin.F_delta * G.T @ G - Ks - tension_stiffness(p, topo))
+    A[6:12, :6] = Minv @ (-lin.F_delta * G.T @ G - Ks - K_T)
     A[6:12, 6:12] = -Minv @ Cs
     A[6:12, 12:] = Minv @ (lin.F_theta * G.T)
     A[12:, 6:12] = n_turns * lin.Phi_delta * G / n_phi
