@@ -23,6 +23,7 @@ cores slow the parallel run more than the serial one, so measure on a quiet mach
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import tempfile
 import time
@@ -45,10 +46,40 @@ def load_average() -> str:
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
+@contextlib.contextmanager
+def kernel_clock():
+    """Sum the thread time of the engine's chunk kernels called in this process (the
+    compiled part of a serial sweep's cases) into the yielded one-element list [s]."""
+    from magguide.sim import engine
+
+    spent = [0.0]
+    names = ("run_chunk_digital", "run_chunk_continuous")
+    originals = {name: getattr(engine, name) for name in names}
+
+    def timed(kernel):
+        def call(*args):
+            t = time.thread_time()
+            try:
+                return kernel(*args)
+            finally:
+                spent[0] += time.thread_time() - t
+
+        return call
+
+    for name, kernel in originals.items():
+        setattr(engine, name, timed(kernel))
+    try:
+        yield spent
+    finally:
+        for name, kernel in originals.items():
+            setattr(engine, name, kernel)
+
+
 def run(spec_path: Path, cases: int, workers: int) -> dict[str, float]:
-    """Time one sweep of ``cases`` cases on ``workers`` workers; return its numbers."""
+    """Time one sweep of ``cases`` cases on ``workers`` workers; return its numbers (serial:
+    also the engine kernels' share of the CPU time)."""
     spec = load_sweep(spec_path).with_changes(cases=cases)
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, kernel_clock() as kernel:
         t0 = time.perf_counter()
         c0 = time.process_time()
         outcome = run_sweep(spec, Path(tmp) / "sweep", workers=workers, progress=False)
@@ -61,6 +92,7 @@ def run(spec_path: Path, cases: int, workers: int) -> dict[str, float]:
         "cases": spec.n_cases,
         "wall": wall,
         "cpu": cpu,
+        "kernel": kernel[0],  # 0 with workers: the kernels ran in their processes
         "failed": outcome.n_failed,
         "backend": outcome.backend,
     }
@@ -130,7 +162,12 @@ def main(argv: list[str] | None = None) -> int:
         )
         if w == 1:
             per_case = r["cpu"] / r["cases"]
-            print(f"    CPU time per case (serial, this process): {1e3 * per_case:.2f} ms")
+            kernel = r["kernel"] / r["cases"]
+            print(
+                f"    CPU time per case (serial, this process): {1e3 * per_case:.2f} ms, of "
+                f"which the engine's kernel {1e3 * kernel:.2f} ms, the rest "
+                f"{1e3 * (per_case - kernel):.2f} ms"
+            )
         print(f"    load average now: {load_average()}", flush=True)
     print(f"load average after: {load_average()}")
     base = next((r for r in rows if r["workers"] == 1), None)
