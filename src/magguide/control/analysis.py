@@ -519,7 +519,7 @@ def mimo_stability(feedback, params, topology, loads: Sequence[Load] = ()) -> tu
     """``(stable, slowest_pole)`` of :func:`mimo_closed_loop` for the law ``feedback`` (a
     :class:`~magguide.control.law.StateFeedback`) on the car with ``params``, ``topology``
     and ``loads``, without building python-control objects: the same closed-loop matrix,
-    the same eigenvalues (a sweep's per-case check; measured: 1.2 → 0.55 ms per case).
+    the same eigenvalues (a sweep's per-case check; measured: 1.2 → 0.7 ms per case).
 
     Examples
     --------

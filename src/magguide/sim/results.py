@@ -467,7 +467,7 @@ class Results:
     def _power(self, start: float | None, per_magnet: bool) -> PowerMetrics:
         """:meth:`power`; without ``per_magnet`` its ``per_magnet`` is left empty (a sweep
         keeps the totals only: the twelve columns' integrals were half of the metrics,
-        measured 0.5 → 0.1 ms per 1 s case), every other value the same."""
+        measured 0.5 → 0.15 ms per 1 s case), every other value the same."""
         k = 0 if start is None else int(np.searchsorted(self.time, start - 1e-9))
         t = self.time[k:]
         coil = self.energy[k:, ACCUMULATORS.index("coil_loss")]

@@ -272,7 +272,7 @@ def linear_stability(
     from ..control.analysis import mimo_stability
 
     # the closed loop of mimo_closed_loop in numpy only: its three control.ss objects
-    # were most of the check (measured: 1.2 → 0.55 ms per case of wall-impact-mc)
+    # were most of the check (measured: 1.2 → 0.7 ms per case of wall-impact-mc)
     stable, slowest = mimo_stability(
         feedback, params, default_topology(params.geometry), tuple(loads)
     )
