@@ -164,14 +164,16 @@ class SimulationEvaluator:
         self, case: Case, params: Params, feedback: StateFeedback, load: Load | None
     ) -> dict[str, Any]:
         """Nonlinear metrics of the case (flattened, :data:`~magguide.sweep.cases.METRICS`)."""
+        from ..sim.results import SETTLING_BAND
+
         res, settle = self.run(case, params, feedback, load)
         if not res.completed:
             raise CaseFailure(f"diverged: {res.stop_reason}", _partial(res))
         values = (
             windowed_metrics(res, settle, self.scenario.disturbance_start)
             if settle > 0
-            else flatten(res.metrics())
-        )
+            else flatten(res._metrics(SETTLING_BAND, per_magnet=False))
+        )  # the metrics without the power block's per-magnet integrals, which flatten drops
         values["touchdown_time"] = touchdown_time(res, settle)
         return values
 
@@ -254,9 +256,9 @@ def linear_stability(
     """``stable`` and ``slowest_pole`` [rad/s, real part] of the full linearised car with
     ``params`` and ``loads`` under the law ``feedback`` (:func:`magguide.control.analysis.mimo_closed_loop`).
 
-    The closed loop needs the law and the plant only, so a :class:`~magguide.control.design.Design`
-    without its per-coordinate designs (which hold unpicklable python-control objects)
-    carries them.
+    The closed loop needs the law and the plant only
+    (:func:`magguide.control.analysis.mimo_stability`: the same closed-loop matrix and
+    eigenvalues, without python-control objects).
 
     Examples
     --------
@@ -267,21 +269,14 @@ def linear_stability(
     >>> r["stable"], round(r["slowest_pole"], 2)
     (True, -5.77)
     """
-    from ..control.analysis import mimo_closed_loop
-    from ..control.design import Design
+    from ..control.analysis import mimo_stability
 
-    plant = Design(
-        method="given",
-        sample_rate=feedback.sample_rate,
-        delay=feedback.delay,
-        coordinates=(),
-        feedback=feedback,
-        params=params,
-        topology=default_topology(params.geometry),
-        loads=tuple(loads),
+    # the closed loop of mimo_closed_loop in numpy only: its three control.ss objects
+    # were most of the check (measured: 1.2 → 0.7 ms per case of wall-impact-mc)
+    stable, slowest = mimo_stability(
+        feedback, params, default_topology(params.geometry), tuple(loads)
     )
-    result = mimo_closed_loop(plant, loads)
-    return {"stable": bool(result.stable), "slowest_pole": float(result.slowest_pole.real)}
+    return {"stable": bool(stable), "slowest_pole": float(slowest.real)}
 
 
 def _gap_offsets(rails: tuple[float, ...], topology) -> np.ndarray:
@@ -372,7 +367,7 @@ def windowed_metrics(res, settle: float, start: float) -> dict[str, Any]:
         out[f"{name}.peak"] = c.peak
         out[f"{name}.t_peak"] = c.t_peak
         out[f"{name}.settling_time"] = math.inf if c.settling_time is None else c.settling_time
-    out.update(_power_values(res.power(start=settle), res.offset_limit))
+    out.update(_power_values(res._power(settle, per_magnet=False), res.offset_limit))
     return out
 
 
