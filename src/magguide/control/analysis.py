@@ -546,7 +546,7 @@ def car_matrices(params, topology, loads: Sequence[Load] = ()) -> tuple[np.ndarr
     ``tests/test_analysis.py`` checks them against ``car_model`` element by element.
     """
     from ..model.carbody import Load, load_mass_matrix
-    from ..model.linear import _unit_tension
+    from ..model.linear import _unit_tension, car_state_matrices
     from ..model.magnet import linearize
     from ..params import section_key
     from ..validation import check_type
@@ -555,7 +555,6 @@ def car_matrices(params, topology, loads: Sequence[Load] = ()) -> tuple[np.ndarr
     lin = linearize(p)
     n_turns, R = p.coil.turns, p.coil.resistance
     G = topo.gap_jacobian
-    nm = G.shape[0]
     # mass_matrix(p, loads), with the empty car's matrix and K_s, C_s kept per car section
     # (measured with the kept tension unit below: car_matrices 0.28 → 0.2 ms per case)
     M, Ks, Cs = _CARS.get(section_key(p, ("car", "torsion")), lambda: _car_constants(p))
@@ -563,22 +562,11 @@ def car_matrices(params, topology, loads: Sequence[Load] = ()) -> tuple[np.ndarr
         check_type(load, Load, "loads", "a sequence of Load")
         M = M + load_mass_matrix(load)
     Minv = np.linalg.inv(M)
-    n_phi = n_turns * lin.Phi_theta
     try:  # tension_stiffness(p, topo), with the linearisation made above
         K_T = lin.F0 * _unit_tension(topo)
     except TypeError:  # a topology that cannot be hashed
         K_T = lin.F0 * _unit_tension.__wrapped__(topo)
-    # as in car_model, operation by operation (the same rounding)
-    A = np.zeros((12 + nm, 12 + nm))
-    A[:6, 6:12] = np.eye(6)
-    A[6:12, :6] = Minv @ (-lin.F_delta * G.T @ G - Ks - K_T)
-    A[6:12, 6:12] = -Minv @ Cs
-    A[6:12, 12:] = Minv @ (lin.F_theta * G.T)
-    A[12:, 6:12] = n_turns * lin.Phi_delta * G / n_phi
-    A[12:, 12:] = -(R / n_turns) / n_phi * np.eye(nm)
-    B = np.zeros((12 + nm, nm))
-    B[12:, :] = np.eye(nm) / n_phi
-    return A, B
+    return car_state_matrices(lin, G, Minv, Ks, Cs, K_T, n_turns, R)  # as car_model does
 
 
 # -- the full car under the engine's controller ------------------------------------------------

@@ -371,6 +371,29 @@ class CarModel:
         return self.G.shape[0]
 
 
+def car_state_matrices(lin, G, Minv, Ks, Cs, K_T, n_turns: float, R: float):
+    """(A, B) of the linearised car (states q, q̇, ΔΘ; inputs the coil voltages) from the
+    magnets' linearisation ``lin``, the gap Jacobian G, M⁻¹, K_s, C_s, the tension stiffness
+    K_T, the turns N and the resistance R [Ω]: what :func:`car_model` wraps in a
+    ``control.StateSpace`` and :func:`magguide.control.analysis.car_matrices` uses bare.
+    """
+    nm = G.shape[0]
+    n_phi = n_turns * lin.Phi_theta
+    # force of magnet j: F_Θ ΔΘ_j + F_δ Δδ_j with Δδ = −G q; generalised force Gᵀ F, plus
+    # the bias forces' turning lines of action (tension stiffness)
+    A = np.zeros((12 + nm, 12 + nm))
+    A[:6, 6:12] = np.eye(6)
+    A[6:12, :6] = Minv @ (-lin.F_delta * G.T @ G - Ks - K_T)
+    A[6:12, 6:12] = -Minv @ Cs
+    A[6:12, 12:] = Minv @ (lin.F_theta * G.T)
+    # dδ/dt = −G q̇  →  −N Φ_δ dδ/dt = +N Φ_δ G q̇
+    A[12:, 6:12] = n_turns * lin.Phi_delta * G / n_phi
+    A[12:, 12:] = -(R / n_turns) / n_phi * np.eye(nm)
+    B = np.zeros((12 + nm, nm))
+    B[12:, :] = np.eye(nm) / n_phi
+    return A, B
+
+
 def car_model(
     params: Params | None = None,
     topology: Topology | None = None,
@@ -403,23 +426,10 @@ def car_model(
     lin = linearize(p)
     n_turns, R = p.coil.turns, p.coil.resistance
     G = topo.gap_jacobian
-    nm = G.shape[0]
     M = mass_matrix(p, loads)
     Minv = np.linalg.inv(M)
     Ks, Cs = structural_stiffness(p), structural_damping(p)
-    n_phi = n_turns * lin.Phi_theta
-    # force of magnet j: F_Θ ΔΘ_j + F_δ Δδ_j with Δδ = −G q; generalised force Gᵀ F, plus
-    # the bias forces' turning lines of action (tension stiffness)
-    A = np.zeros((12 + nm, 12 + nm))
-    A[:6, 6:12] = np.eye(6)
-    A[6:12, :6] = Minv @ (-lin.F_delta * G.T @ G - Ks - tension_stiffness(p, topo))
-    A[6:12, 6:12] = -Minv @ Cs
-    A[6:12, 12:] = Minv @ (lin.F_theta * G.T)
-    # dδ/dt = −G q̇  →  −N Φ_δ dδ/dt = +N Φ_δ G q̇
-    A[12:, 6:12] = n_turns * lin.Phi_delta * G / n_phi
-    A[12:, 12:] = -(R / n_turns) / n_phi * np.eye(nm)
-    B = np.zeros((12 + nm, nm))
-    B[12:, :] = np.eye(nm) / n_phi
+    A, B = car_state_matrices(lin, G, Minv, Ks, Cs, tension_stiffness(p, topo), n_turns, R)
     names = [a.name for a in topo.actuators]
     states = (
         [f"q_{c}" for c in COORDINATES]
@@ -430,7 +440,7 @@ def car_model(
         A,
         B,
         np.eye(A.shape[0]),
-        np.zeros((A.shape[0], nm)),
+        np.zeros((A.shape[0], B.shape[1])),
         states=states,
         inputs=[f"U_{n}" for n in names],
         outputs=states,
