@@ -279,10 +279,14 @@ def test_zero_noise_changes_nothing_and_noise_is_seeded():
     assert np.array_equal(run(given, chunk=300), a)
 
 
-def test_inputs_made_on_a_second_thread_give_the_same_run():
+def test_inputs_made_on_a_second_thread_give_the_same_run(monkeypatch):
     """Engine.run(overlap=True) makes each chunk's inputs (here sensor noise with bias and
     drift, composed into the two alternating work arrays) while the kernel runs the chunk
-    before: the run equals the one made in turn, to the bit."""
+    before: the kernel is handed the same inputs, to the bit, and the run is the one made
+    in turn (to 1e-12: the kernel's last bits may depend on where its arrays lie, see
+    tests/sweep/test_evaluate.py), also when it stops early."""
+    import magguide.sim.engine as engine_module
+
     setup = prepare("wall-impact", controller="digital", duration=0.4)
     e, ny = setup.engine, setup.engine.plant.n_measurements
     rms = np.r_[np.full(6, 2e-6), np.zeros(6), np.full(6, 0.01)]
@@ -290,9 +294,25 @@ def test_inputs_made_on_a_second_thread_give_the_same_run():
                         drift=np.r_[np.zeros(12), np.full(6, 1e-3)])  # fmt: skip
     eng = Engine(e.plant, e.controller, e.segments, e.inputs, chain)
     assert eng._heavy_inputs() == (len(__import__("os").sched_getaffinity(0)) > 1)
-    runs = [eng.run(setup.grid, chunk_steps=300, overlap=ov) for ov in (True, False, True)]
+    kernel = engine_module.run_chunk_digital
+    seen: list[np.ndarray] = []
+
+    def recording(model, state, work, inputs, out):
+        seen.append(inputs.noise.copy())
+        return kernel(model, state, work, inputs, out)
+
+    monkeypatch.setattr(engine_module, "run_chunk_digital", recording)
+    runs, noise = [], []
+    for ov in (True, False, True):
+        seen.clear()
+        runs.append(eng.run(setup.grid, chunk_steps=300, overlap=ov))
+        noise.append(list(seen))
+    assert len(noise[0]) == 14  # 4000 steps in chunks of 300
+    for n in noise[1:]:
+        assert len(n) == len(noise[0])
+        assert all(np.array_equal(a, b) for a, b in zip(n, noise[0], strict=True))
     for r in runs[1:]:
-        assert np.array_equal(r.rows, runs[0].rows)
+        np.testing.assert_allclose(r.rows, runs[0].rows, rtol=1e-12, atol=1e-18)
         assert r.events == runs[0].events
     ideal = Engine(e.plant, e.controller, e.segments, e.inputs).run(setup.grid)
     assert 1e-9 < np.abs(runs[0].rows[:, :6] - ideal.rows[:, :6]).max() < 1e-4
@@ -304,7 +324,7 @@ def test_inputs_made_on_a_second_thread_give_the_same_run():
     stops = [eng.run(crash.grid, chunk_steps=200, overlap=ov) for ov in (True, False)]
     assert stops[0].stop_time is not None and stops[0].stop_time < 0.3
     assert stops[0].stop_time == stops[1].stop_time
-    assert np.array_equal(stops[0].rows, stops[1].rows)
+    np.testing.assert_allclose(stops[0].rows, stops[1].rows, rtol=1e-12, atol=1e-18)
 
 
 def test_quantisation_and_filter_act_on_the_measurement():

@@ -109,7 +109,10 @@ def test_interrupted_cli_sweep_resumes_without_losing_or_repeating_a_case(cli, t
     from magguide.sweep.store import open_store
 
     spec_path = tmp_path / "mc.toml"
-    spec_path.write_text(SPEC.format(cases=60))
+    # enough cases that the sweep is far from done when its first part file appears (with
+    # 60 the whole sweep could finish in the 10 ms between the first part and the signal)
+    n = 600
+    spec_path.write_text(SPEC.format(cases=n))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "magguide", "sweep", str(spec_path), "--out", str(out)]
     proc = subprocess.Popen([*cmd, "--workers", "2"], stderr=subprocess.PIPE, text=True)
@@ -123,18 +126,18 @@ def test_interrupted_cli_sweep_resumes_without_losing_or_repeating_a_case(cli, t
     assert "--resume" in err and "Traceback" not in err
     store = open_store(out)
     first = [c for p in store.part_files() for c in store.read_part(p).column("case").to_pylist()]
-    assert 0 < len(first) < 60 and len(set(first)) == len(first)
+    assert 0 < len(first) < n and len(set(first)) == len(first)
 
     code, stdout, _ = cli("sweep", spec_path, "--out", out, "--resume", "--workers", "1", "--json")
     assert code == 0
     data = json.loads(stdout)
-    assert data["n_skipped"] == len(first) and data["n_run"] == 60 - len(first)
+    assert data["n_skipped"] == len(first) and data["n_run"] == n - len(first)
     cases = [c for p in store.part_files() for c in store.read_part(p).column("case").to_pylist()]
-    assert sorted(cases) == list(range(60))  # every case exactly once
+    assert sorted(cases) == list(range(n))  # every case exactly once
     # spot-check finished cases of both runs against a direct evaluation
     spec = load_sweep(spec_path)
     table = store.read()
-    picks = [first[0], first[-1], next(c for c in range(60) if c not in first)]
+    picks = [first[0], first[-1], next(c for c in range(n) if c not in first)]
     direct = evaluate_batch(build_evaluator(spec), spec, picks)
     for j, case in enumerate(picks):
         row = table.slice(case, 1).to_pylist()[0]

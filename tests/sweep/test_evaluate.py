@@ -31,6 +31,17 @@ def evaluator():
     return build_evaluator(SweepSpec(duration=DURATION))
 
 
+def _same(a, b) -> bool:
+    """Equal to 1e-9 relative (NaN equals NaN). Not to the bit: the compiled kernel's last
+    bits can depend on where its arrays lie in memory (LLVM chooses between a vectorised
+    and a plain version of a loop by run-time checks on the addresses, and the two round
+    their sums differently), so two equal runs in one process may differ by an ulp, seen
+    in the full suite's order."""
+    if isinstance(a, float) and isinstance(b, float):
+        return (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-18)
+    return a == b
+
+
 def test_case_without_load_equals_simulate(evaluator):
     spec = SweepSpec.model_validate({"duration": DURATION, "vary": {"magnet.temperature": [80.0]}})
     ev = build_evaluator(spec)
@@ -44,7 +55,7 @@ def test_case_without_load_equals_simulate(evaluator):
     )
     assert out["status"] == ["ok"]
     for name, value in ref.items():
-        assert out[name] == [value], name
+        assert _same(out[name][0], value), name
     lin = mimo_closed_loop(design_controller(default_params(), sample_rate=10e3))
     # the same law on a hotter magnet: weaker negative stiffness, a different slowest pole
     assert out["stable"] == [True] and out["slowest_pole"][0] != lin.slowest_pole.real
@@ -232,5 +243,4 @@ def test_fast_case_path_equals_the_plain_evaluation():
         want.update(flatten(res.metrics()), touchdown_time=touchdown_time(res))
         assert set(got) == set(want)
         for name, value in want.items():
-            same = value == got[name] or (math.isnan(value) and math.isnan(got[name]))
-            assert same, (i, name, got[name], value)
+            assert _same(got[name], value), (i, name, got[name], value)
