@@ -109,13 +109,19 @@ def test_interrupted_cli_sweep_resumes_without_losing_or_repeating_a_case(cli, t
     from magguide.sweep.store import open_store
 
     spec_path = tmp_path / "mc.toml"
-    # enough cases that the sweep is far from done when its first part file appears (with
-    # 60 the whole sweep could finish in the 10 ms between the first part and the signal)
-    n = 600
+    # enough cases that the sweep is far from done when its first part file appears
+    n = 300
     spec_path.write_text(SPEC.format(cases=n))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "magguide", "sweep", str(spec_path), "--out", str(out)]
-    proc = subprocess.Popen([*cmd, "--workers", "2"], stderr=subprocess.PIPE, text=True)
+    # SIGINT as a terminal delivers it: a child inherits an ignored SIGINT (as under some
+    # pytest-xdist workers), and Python then leaves it ignored
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "2"],
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not list((out / "parts").glob("part-*")):
         assert proc.poll() is None
