@@ -215,25 +215,6 @@ class LinearController:
         last = nz.shape[1] - nz[:, ::-1].argmax(axis=1)
         return np.where(nz.any(axis=1), last, 0).astype(np.int64)
 
-    @property
-    def csr(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:attr:`packed` in CSR form (indptr, indices, values), exact zeros dropped; without
-        the state-limit column (see :attr:`state_limit`)."""
-        A = self.packed[:, : self.n_states + self.Bc.shape[1] + self.Cc.shape[0]]
-        ptr, idx, val = [0], [], []
-        for row in A:
-            nz = np.flatnonzero(row)
-            idx.extend(nz.tolist())
-            val.extend(row[nz].tolist())
-            ptr.append(len(idx))
-        if not idx:
-            idx, val = [0], [0.0]
-        return (
-            np.array(ptr, dtype=np.int64),
-            np.array(idx, dtype=np.int64),
-            np.array(val, dtype=float),
-        )
-
     @classmethod
     def from_feedback(
         cls, feedback: StateFeedback, topology: Topology, anti_windup: bool = True

@@ -60,22 +60,6 @@ class PlantModel:
         return int(self.mag_normal.shape[0])
 
     @cached_property
-    def index(self) -> np.ndarray:
-        """CSR index (int64) of the kernel's loops: axes per point, magnets per axis.
-
-        ``[pt_ptr (n_pts + 1), ax_ptr (n_ax + 1), magnet order (n_magnets)]``; axes are
-        numbered by point already (see :attr:`packed`).
-        """
-        geo, mag, _, _ = self.packed
-        npts = self.points.shape[0]
-        ax_point = geo[npts:, 3].astype(np.int64)
-        mag_axis = mag[:, 0].astype(np.int64) - npts
-        order = np.argsort(mag_axis, kind="stable")
-        pt_ptr = np.searchsorted(ax_point, np.arange(npts + 1))
-        ax_ptr = np.searchsorted(mag_axis[order], np.arange(ax_point.shape[0] + 1))
-        return np.ascontiguousarray(np.concatenate([pt_ptr, ax_ptr, order]), dtype=np.int64)
-
-    @cached_property
     def columns(self) -> np.ndarray:
         """(8, n_magnets) the magnets as columns (structure of arrays, so that the kernel's
         magnet loop vectorises): point r_x, r_y, r_z [m], half (±1), pull direction n_x,
@@ -140,8 +124,8 @@ class PlantModel:
         topology and the structural matrices only; a case of a temperature sweep would
         rebuild them in Python: ~0.2 ms)."""
         key = (topology, self.Ks.tobytes(), self.Cs.tobytes())
-        packed, index, rows = _GEOMETRY.get(key, lambda: (self.packed, self.index, self.gap_rows))
-        self.__dict__.update(packed=packed, index=index, gap_rows=rows)
+        packed, rows = _GEOMETRY.get(key, lambda: (self.packed, self.gap_rows))
+        self.__dict__.update(packed=packed, gap_rows=rows)
 
     @property
     def n_pairs(self) -> int:
