@@ -644,6 +644,14 @@ def available_memory() -> int:
         return 1 << 62
 
 
+def available_cores() -> int:
+    """Processor cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
 def rows_memory(n_rows: int, n_columns: int, copies: int = RESULT_COPIES) -> int:
     """Bytes a run keeping ``n_rows`` output rows of ``n_columns`` floats needs at its peak.
 

@@ -57,7 +57,6 @@ writing NaN.
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -69,7 +68,7 @@ import numpy as np
 from ..control.law import LinearController, tracking_times
 from ..errors import SimulationError
 from ..model.sensors import SensorChain
-from ..validation import check_run_memory, warn_long_run
+from ..validation import available_cores, check_run_memory, warn_long_run
 from ._kernels import (
     measure_once,
     noise_rows,
@@ -394,7 +393,7 @@ class Engine:
             or (self.sensors.noisy and self.controller.digital)
             or self.controller.extended
         )
-        return heavy and _cores() > 1
+        return heavy and available_cores() > 1
 
     def _check_grid(self, grid: StepGrid) -> None:
         ctrl = self.controller
@@ -561,14 +560,6 @@ class _Prefetch:
     def __exit__(self, *exc) -> None:
         if self.pool is not None:
             self.pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _cores() -> int:
-    """Processor cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def _hold(n_pairs: int, ny: int, sample_time: float) -> LinearController:

@@ -50,7 +50,7 @@ from rich.progress import (
 )
 
 from ..errors import ConfigError
-from ..validation import check_number, check_path, check_type
+from ..validation import available_cores, check_number, check_path, check_type
 from .cases import Evaluator, evaluate_batch, failed_batch, result_columns
 from .spec import SweepSpec
 from .store import (
@@ -129,11 +129,8 @@ def run_payload(payload: Payload, indices: Sequence[int]) -> dict[str, list[Any]
 
 
 def default_workers() -> int:
-    """Cores available to this process."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
+    """Cores available to this process (:func:`magguide.validation.available_cores`)."""
+    return available_cores()
 
 
 def auto_batch_size(n_pending: int, workers: int) -> int:
