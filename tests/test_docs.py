@@ -134,3 +134,14 @@ def test_no_file_cites_a_model_document_outside_the_repository():
             if path.suffix in {".py", ".md", ".rst", ".toml"}:
                 assert "MODEL.md" not in path.read_text(), path
     assert "MODEL.md" not in (ROOT / "README.md").read_text()
+
+
+def test_quoted_memory_refusal_is_the_code_s():
+    """README and the getting-started page quote the refusal of a run too long for memory."""
+    import inspect
+
+    from magguide.validation import check_run_memory
+
+    advice = inspect.signature(check_run_memory).parameters["advice"].default
+    for path in (ROOT / "README.md", DOCS / "getting-started.md"):
+        assert advice in " ".join(path.read_text().split()), path.name
