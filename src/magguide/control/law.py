@@ -1,7 +1,7 @@
 """The control law that the design produces and the simulation applies.
 
 This is the contract between :mod:`magguide.control.design` (which computes gains) and the
-simulation engine (which applies them). It is the paper's DOF control (docs/model.md §5):
+simulation engine (which applies them). It is the paper's DOF control (docs/model.md §6):
 six state feedbacks in parallel, one per global coordinate ``i`` of
 ``q = (x, y, α, β, γ, φ)``, each on the state ``(∫q̃_i, q̃_i, q̃̇_i, Θ̃_i)``.
 
