@@ -145,3 +145,110 @@ def test_quoted_memory_refusal_is_the_code_s():
     advice = inspect.signature(check_run_memory).parameters["advice"].default
     for path in (ROOT / "README.md", DOCS / "getting-started.md"):
         assert advice in " ".join(path.read_text().split()), path.name
+
+
+# README.md and the user guide: what they cite must exist as written
+USER_DOCS = [ROOT / "README.md", *sorted(DOCS.glob("*.md"))]
+
+
+def _code_in_docs():
+    """(file name, text) of every inline code span and fenced code line of the user docs."""
+    import re
+
+    for path in USER_DOCS:
+        text = path.read_text()
+        for block in re.findall(r"^```[^\n]*\n(.*?)^```", text, re.M | re.S):
+            for line in block.splitlines():
+                yield path.name, line
+        prose = re.sub(r"^```.*?^```", "", text, flags=re.M | re.S)
+        for span in re.findall(r"``(.+?)``|`([^`]+?)`", prose, re.S):
+            yield path.name, " ".join("".join(span).split())
+
+
+def test_command_lines_in_the_docs_use_existing_commands_and_options():
+    import re
+
+    from typer.main import get_command
+
+    import magguide.cli as cli
+
+    root = get_command(cli.app)
+    seen = set()
+    for name, code in _code_in_docs():
+        for match in re.finditer(r"\bmagguide((?: [\w\[\]<>.,|:/=…+'\"-]+)+)", code):
+            words = match.group(1).split()
+            cmd, path = root, ["magguide"]
+            while words and words[0] in getattr(cmd, "commands", {}):
+                cmd = cmd.commands[words.pop(0)]
+                path.append(cmd.name)
+            if hasattr(cmd, "commands") and words and words[0][0] not in "-[":
+                subs = words[0].split("|")  # `magguide identify magnet|coil`
+                assert all(s in cmd.commands for s in subs), f"{name}: {' '.join(path)} {subs}"
+                continue
+            opts = {o for p in cmd.params for o in (*p.opts, *getattr(p, "secondary_opts", []))}
+            for opt in re.findall(r"(?<![\w-])--?[a-z][\w-]*", " ".join(words)):
+                assert opt in opts | {"--help"}, f"{name}: {' '.join(path)} has no {opt}"
+                seen.add((tuple(path), opt))
+    assert len(seen) > 40  # the check sees the docs' options
+
+
+def test_python_names_in_the_docs_exist():
+    import importlib
+    import re
+
+    def resolve(name):
+        parts = name.split(".")
+        for i in range(len(parts), 0, -1):
+            try:
+                obj = importlib.import_module(".".join(parts[:i]))
+            except ImportError:
+                continue
+            for part in parts[i:]:
+                obj = getattr(obj, part)
+            return obj
+
+    names = {
+        m
+        for _, code in _code_in_docs()
+        for m in re.findall(r"(?<![\w.])magguide(?:\.[A-Za-z_]\w*)+", code)
+    }
+    assert len(names) > 40
+    for name in sorted(names):
+        try:
+            resolve(name)
+        except AttributeError as e:
+            raise AssertionError(f"{name} is cited but does not exist: {e}") from None
+
+
+def test_configuration_keys_in_the_docs_exist():
+    import re
+    import typing
+
+    from pydantic import BaseModel
+
+    from magguide.params import Params
+
+    def sections(model):
+        found = {}
+        for key, field in model.model_fields.items():
+            args = (field.annotation, *typing.get_args(field.annotation))
+            found[key] = next(
+                (a for a in args if isinstance(a, type) and issubclass(a, BaseModel)), None
+            )
+        return found
+
+    checked = 0
+    for name, code in _code_in_docs():
+        for key in re.findall(r"^\[?([a-z_]+(?:\.[a-z_*]+)+)\]?(?: = .*)?$", code):
+            if key.split(".")[0] not in Params.model_fields:
+                continue  # sweep keys (load.mass, rail_offset.…), module paths
+            model = Params
+            for part in key.split("."):
+                keys = sections(model) if model else {}
+                if part.endswith("*"):
+                    assert any(k.startswith(part[:-1]) for k in keys), f"{name}: {key}"
+                    break
+                assert part in keys, f"{name}: no configuration key {key}"
+                model = keys[part]
+            checked += 1
+    assert checked > 40
