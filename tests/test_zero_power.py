@@ -108,6 +108,11 @@ def test_zero_power_is_refused_where_it_cannot_be_provided(params):
     ]
     with pytest.raises(DesignError, match="7 pairs"):
         design_controller(params, zero_power=True, topology=Topology(tuple(acts)))
+    # the comfort method is no zero-power method: refused, not silently ignored, whether
+    # asked for by the argument or by the parameters
+    for kw, pp in (({"zero_power": True}, params), ({}, zp_params(params))):
+        with pytest.raises(DesignError, match="method 'comfort' cannot provide zero-power"):
+            design_controller(pp, method="comfort", **kw)
     # a gap-integral controller handed to a zero-power run
     with pytest.raises(DesignError, match="cannot provide zero-power"):
         simulate("wall-impact", params=zp_params(params), controller=design_controller(params))

@@ -769,6 +769,9 @@ def design_controller(
     if method == "comfort":  # its design reads the rails, sensors and travel too
         from .comfort import design_comfort
 
+        if p.controller.zero_power if zero_power is None else zero_power:
+            _check_zero_power_request(method, topo)  # refused: not a zero-power method
+
         key = (section_key(p), method, sample_rate, speed, weight, topo, tuple(loads))
         return _DESIGNS.get(
             key,
