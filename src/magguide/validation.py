@@ -753,8 +753,9 @@ def check_run_memory(
 
 
 STEP_COST = 0.9e-6
-"""Measured cost of one RK4 step of the 12-magnet engine on one core [s] (0.87 µs on the
-2-core development machine, README "Simulating the paper's load cases")."""
+"""Cost of one integration step of the 12-magnet engine on one core [s], a round estimate:
+on the 2-core development machine the digital wall impact takes 0.5–0.6 µs a step, the
+continuous 0.7–0.8 µs, a comfort run about 1 µs with its inputs (README "Speed")."""
 
 LONG_RUN = 600.0
 """Estimated computing time [s] above which a run warns before it starts."""
