@@ -46,10 +46,12 @@ def by_magnitude(name: str) -> bool:
 
     Examples
     --------
-    >>> by_magnitude("x.peak"), by_magnitude("max_current")
-    (True, False)
+    ``power.peak``, the largest copper power, is never negative: shown as it is.
+
+    >>> by_magnitude("x.peak"), by_magnitude("max_current"), by_magnitude("power.peak")
+    (True, False, False)
     """
-    return name.endswith(".peak")
+    return name.endswith(".peak") and not name.startswith("power.")
 
 
 def shown_name(name: str) -> str:
