@@ -81,6 +81,31 @@ def test_unknown_or_repeated_controllers(short_params):
         compare_ride(short_params, controllers=())
 
 
+def test_zero_power_request_warns_that_the_comfort_cases_run_without_it(short_params, monkeypatch):
+    """Said once, before any rails, design or run (stopped there by a stand-in)."""
+    import warnings
+
+    from magguide.errors import MagGuideWarning
+    from magguide.ride import compare
+
+    class Stop(Exception):
+        pass
+
+    def stop(*args, **kwargs):
+        raise Stop
+
+    monkeypatch.setattr(compare, "check_travel_memory", stop)
+    zp = short_params.with_overrides({"controller": {"zero_power": True}})
+    with pytest.warns(MagGuideWarning, match="comfort controller has no zero-power mode"):
+        with pytest.raises(Stop):
+            compare_ride(zp)
+    for p, chosen in ((zp, ("paper",)), (short_params, ("paper", "comfort"))):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", MagGuideWarning)
+            with pytest.raises(Stop):
+                compare_ride(p, controllers=chosen)
+
+
 def test_comfort_without_motors_has_no_feedforward_and_rests_on_perfect_rails(short_params):
     prof = TravelProfile.from_params(short_params.travel)
     run = simulate_travel(short_params, profile=prof, rails=RailSet.flat(-5.0, 15.0),

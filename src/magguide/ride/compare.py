@@ -73,6 +73,7 @@ from ..model.topology import Topology, default_topology
 from ..params import Params, as_params
 from ..sim._kernels import travel_inputs
 from ..sim.simulation import CHUNK_TIME
+from ..validation import warn
 from .comfort import ComfortMetrics, comfort_metrics, passenger_acceleration, passenger_point
 from .motor import LinearMotors
 from .rails import FaceProfile, RailSet, face_map
@@ -1063,6 +1064,11 @@ def compare_ride(
             f"{', '.join(CONTROLLERS)}, each once"
         )
     p = travel_params(params, speed=speed, height=height, seed=seed)
+    if p.controller.zero_power and "comfort" in chosen:
+        warn(
+            "controller.zero_power: the comfort controller has no zero-power mode; its cases "
+            "run without it (only the paper's controller's cases are zero-power)"
+        )
     topo = default_topology(p.geometry)
     prof = TravelProfile.from_params(p.travel)
     check_travel_memory(p, prof, topo)  # before rails, designs and the first run
