@@ -345,3 +345,40 @@ def test_check_memory_reads_again_unless_far_below_a_recent_reading(monkeypatch)
     monkeypatch.setattr(validation, "available_memory", lambda: 2**20)
     with pytest.raises(ConfigError):
         validation.check_memory(2**20, "a", "b")  # another source: read, refused
+
+
+# -- 13: found by fuzzing the command line ---------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "expect"),
+    [
+        ('outputs = ["min_gap", "min_gap"]\n', "outputs: metric 'min_gap' is given twice"),
+        ('[sweep.vary."car.mass"]\nvalues = [nan]\n', "values[0] = nan: Input should be a finite"),
+        ('[sweep.vary."car.mass"]\nvalues = [1.0, "a"]\n', "values[1] = 'a': Input should be a"),
+        ('[sweep.vary."coil.turns"]\nvalues = [200.5]\n', "integer parameter takes whole-number"),
+        (
+            'cases = 2\n[sweep.vary."coil.turns"]\ndistribution = "uniform"\nlow = 190\nhigh = 210\n',
+            "integer parameter takes whole-number",
+        ),
+        ("[sweep.controller]\nsample_rate = 1e300\n", "controller.sample_rate = 1e+300"),
+    ],
+)
+def test_class13_sweep_specs_refused_before_any_case(cli, tmp_path, text, expect):
+    # duplicate outputs ran and then crashed with a pyarrow traceback; a number grid's bad
+    # value said "should be a valid boolean"; an integer key drawn from a distribution or
+    # on fractions failed every case; a huge sample rate failed without naming it
+    spec = tmp_path / "s.toml"
+    spec.write_text("[sweep]\nduration = 0.05\n" + text)
+    line = refused(cli, "sweep", spec, "--out", tmp_path / "o", "--workers", "1", expect=expect)
+    assert "boolean" not in line.replace("true/false for a boolean key", "")
+    assert not (tmp_path / "o").exists()
+
+
+def test_class13_integer_keys_on_whole_numbers_and_boolean_grids_still_parse():
+    from magguide.sweep import sweep_from_dict
+
+    spec = sweep_from_dict({"vary": {"coil.turns": {"start": 100, "stop": 200, "num": 3}}})
+    assert spec.vary["coil.turns"].points.tolist() == [100.0, 150.0, 200.0]
+    grid = sweep_from_dict({"vary": {"controller.zero_power": [False, True]}}).vary
+    assert grid["controller.zero_power"].values == (False, True)

@@ -46,8 +46,10 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import (
     BaseModel,
+    ConfigDict,
     Field,
     StrictBool,
+    TypeAdapter,
     ValidationError,
     field_validator,
     model_validator,
@@ -136,6 +138,9 @@ class TruncNormal(_Model):
         return truncnorm.ppf(u, a, b, loc=self.mean, scale=self.std)
 
 
+_NUMBERS = TypeAdapter(tuple[float, ...], config=ConfigDict(allow_inf_nan=False))
+
+
 class Grid(_Model):
     """Grid values: an explicit list, or ``num`` points evenly spaced from ``start`` to
     ``stop`` (both included)."""
@@ -151,6 +156,16 @@ class Grid(_Model):
         if isinstance(v, list | tuple) and any(isinstance(x, bool) for x in v):
             if not all(isinstance(x, bool) for x in v):
                 raise ValueError("values must be all numbers or all booleans (true/false)")
+        elif isinstance(v, list | tuple):  # numbers: say so, not "should be a valid boolean"
+            try:
+                _NUMBERS.validate_python(v)
+            except ValidationError as exc:
+                err = exc.errors()[0]
+                i = next((p for p in err["loc"] if isinstance(p, int)), 0)
+                raise ValueError(
+                    f"values[{i}] = {echo(v[i])}: {err['msg']} (values are finite numbers, "
+                    "or all true/false for a boolean key)"
+                ) from None
         return v
 
     @model_validator(mode="after")
@@ -202,7 +217,10 @@ class ControllerSpec(_Model):
         None, description="design method (default: controller.method of the parameters)"
     )
     sample_rate: float | None = Field(
-        None, gt=0, description="controller sample rate [Hz] (default: the parameters')"
+        None,
+        gt=0,
+        le=1e7,
+        description="controller sample rate [Hz], in (0, 1e7] (default: the parameters')",
     )
     delay: bool | None = Field(None, description="design with one sample of computation delay")
     kind: Literal["digital", "continuous"] = Field(
@@ -325,6 +343,14 @@ class SweepSpec(_Model):
                 not isinstance(dim, Grid) or not set(dim.points.tolist()) <= {0.0, 1.0}
             ):
                 raise ValueError(f"{_where(key)}: a boolean key takes values = [false, true]")
+        for key, dim in self.vary.items():
+            if is_int_key(key) and (
+                not isinstance(dim, Grid) or not all(float(v).is_integer() for v in dim.points)
+            ):
+                raise ValueError(
+                    f"{_where(key)}: an integer parameter takes whole-number grid values "
+                    "(values = [...] or start/stop/num on whole numbers, no distribution)"
+                )
         if self.random_keys and self.cases is None:
             raise ValueError("cases: required when a parameter is drawn from a distribution")
         if self.n_cases > 100_000_000:
@@ -350,6 +376,9 @@ class SweepSpec(_Model):
                     raise ValueError(
                         f"outputs: unknown metric '{name}' (allowed: {', '.join(METRICS)})"
                     )
+            twice = next((n for i, n in enumerate(self.outputs) if n in self.outputs[:i]), None)
+            if twice is not None:
+                raise ValueError(f"outputs: metric '{twice}' is given twice (each at most once)")
         return self
 
     # -- structure -----------------------------------------------------------------------
@@ -439,6 +468,16 @@ def check_key(key: str) -> None:
         raise ValueError(
             f"{_where(key)}: only scalar numeric parameters (or booleans) can be varied"
         )
+
+
+def is_int_key(key: str) -> bool:
+    """Whether ``key`` names an integer parameter (``coil.turns``, ``simulation.seed``)."""
+    section, _, name = key.partition(".")
+    model = Params.model_fields.get(section)
+    if model is None:
+        return False
+    info = model.annotation.model_fields.get(name)  # type: ignore[union-attr]
+    return info is not None and info.annotation is int
 
 
 def is_bool_key(key: str) -> bool:
