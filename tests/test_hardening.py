@@ -382,3 +382,9 @@ def test_class13_integer_keys_on_whole_numbers_and_boolean_grids_still_parse():
     assert spec.vary["coil.turns"].points.tolist() == [100.0, 150.0, 200.0]
     grid = sweep_from_dict({"vary": {"controller.zero_power": [False, True]}}).vary
     assert grid["controller.zero_power"].values == (False, True)
+
+
+def test_class13_design_sample_rate_names_its_range(cli):
+    refused(cli, "design", "--sample-rate", "1e300", expect="sample_rate = 1e+300: must be > 0")
+    code, _, err = cli("design", "--sample-rate", "1e7")
+    assert code == 0, err

@@ -788,6 +788,10 @@ def design_controller(
     return design
 
 
+MAX_SAMPLE_RATE = 1e7
+"""Highest design sample rate [Hz], the bound of ``controller.sample_rate`` (faster, the
+discrete poles crowd at z = 1 and the pole placement fails without naming the rate)."""
+
 _DESIGNS: Memo = Memo(64)
 """Designs kept by :func:`design_controller` (least recently used dropped first)."""
 
@@ -804,8 +808,13 @@ def _design_key(p: Params, method, sample_rate, delay, poles, topo, loads, zero_
 
 def _new_design(p, method, sample_rate, delay, poles, topo, loads, zero_power) -> Design:
     """The design of :func:`design_controller` (uncached; method and arguments checked)."""
-    if sample_rate is not None and not (np.isfinite(sample_rate) and sample_rate > 0):
-        raise DesignError(f"sample_rate = {sample_rate!r}: must be > 0 Hz (or None: continuous)")
+    if sample_rate is not None and not (
+        np.isfinite(sample_rate) and 0 < sample_rate <= MAX_SAMPLE_RATE
+    ):
+        raise DesignError(
+            f"sample_rate = {sample_rate!r}: must be > 0 Hz and <= {MAX_SAMPLE_RATE:g} Hz "
+            "(as controller.sample_rate; or None: continuous)"
+        )
     if sample_rate is None:
         if delay:
             raise DesignError(
