@@ -388,3 +388,15 @@ def test_class13_design_sample_rate_names_its_range(cli):
     refused(cli, "design", "--sample-rate", "1e300", expect="sample_rate = 1e+300: must be > 0")
     code, _, err = cli("design", "--sample-rate", "1e7")
     assert code == 0, err
+
+
+def test_class13_export_out_that_is_a_file_is_refused(cli, tmp_path):
+    f = tmp_path / "f"
+    f.write_text("mine\n")
+    refused(cli, "export", "c", "--out", f, expect="exists and is not a folder")
+    refused(cli, "export", "c", "--out", f / "sub", expect="is a file, not a folder")
+    assert f.read_text() == "mine\n"
+    d = tmp_path / "d"
+    (d / "magguide_ctrl.c").mkdir(parents=True)
+    refused(cli, "export", "c", "--out", d, expect="magguide_ctrl.c is a folder")
+    assert sorted(p.name for p in d.iterdir()) == ["magguide_ctrl.c"]  # nothing half-written

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from ..errors import DesignError
+from ..errors import ConfigError, DesignError
 from .app import (
     ConfigOption,
     JsonOption,
+    check_writable_parent,
     command_group,
     console,
     params_from_option,
@@ -21,11 +23,35 @@ from .app import (
 export_app = command_group("export", "Export the digital controller for a test bench (C99).")
 
 
+EXPORT_FILES = ("magguide_ctrl.h", "magguide_ctrl.c")
+"""The files ``export c`` writes into ``--out`` (other files there are kept)."""
+
+
 def write_text_atomic(path: Path, text: str) -> None:
     """Write a file all at once (a temporary sibling renamed over it)."""
     tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    try:
+        tmp.write_text(text)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def check_export_folder(out: Path) -> None:
+    """Refuse, before any work, an ``--out`` that is a file, lies under a file or cannot be
+    written into, or where a file of :data:`EXPORT_FILES` is a folder."""
+    if (out.exists() or out.is_symlink()) and not out.is_dir():  # a file, a dangling link
+        raise ConfigError(f"--out {out}: exists and is not a folder (MagGuide replaces no file)")
+    for name in EXPORT_FILES:
+        if (out / name).is_dir():
+            raise ConfigError(
+                f"--out {out}: {name} is a folder, expected the file MagGuide writes"
+            )
+    if not out.is_dir():
+        check_writable_parent(out, "--out")
+    elif not os.access(out, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out {out}: cannot write into {out} (permission denied)")
 
 
 @export_app.command("c")
@@ -66,13 +92,17 @@ def export_c(
             f"--controller {controller}: only a digital controller can be exported (a "
             "continuous law has no samples to step); use --controller digital"
         )
+    check_export_folder(out)
     params = params_from_option(config)
     ctrl = digital_controller(params, sensing=sensing, method=method)
     header, source = c_source(ctrl, float32=float32)
-    out.mkdir(parents=True, exist_ok=True)
-    files = [out / "magguide_ctrl.h", out / "magguide_ctrl.c"]
-    for path, text in zip(files, (header, source), strict=True):
-        write_text_atomic(path, text)
+    files = [out / name for name in EXPORT_FILES]
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for path, text in zip(files, (header, source), strict=True):
+            write_text_atomic(path, text)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
     summary = {
         "files": [str(f) for f in files],
         "ny": ctrl.n_inputs,
