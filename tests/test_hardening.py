@@ -400,3 +400,16 @@ def test_class13_export_out_that_is_a_file_is_refused(cli, tmp_path):
     (d / "magguide_ctrl.c").mkdir(parents=True)
     refused(cli, "export", "c", "--out", d, expect="magguide_ctrl.c is a folder")
     assert sorted(p.name for p in d.iterdir()) == ["magguide_ctrl.c"]  # nothing half-written
+
+
+@pytest.mark.parametrize("address", ["not a url", "tcp://x", "tcp://host:abc", "tcp://h:70000"])
+def test_class13_scheduler_without_host_and_port_is_refused_at_once(cli, tmp_path, address):
+    # dask's client timed out on them after 5 s and printed a traceback at exit
+    import time
+
+    spec = tmp_path / "s.toml"
+    spec.write_text("[sweep]\nduration = 0.05\n")
+    t0 = time.perf_counter()
+    refused(cli, "sweep", spec, "--scheduler", address, "--out", tmp_path / "o",
+            expect="needs a host and a port in 1 … 65535")  # fmt: skip
+    assert time.perf_counter() - t0 < 3 and not (tmp_path / "o").exists()

@@ -269,11 +269,11 @@ def run_sweep(
         raise ConfigError("--workers and --scheduler: give one (the cluster brings its workers)")
     if scheduler is None and workers is None:
         scheduler = _configured_scheduler()
-    if scheduler is not None:
-        check_scheduler(scheduler)
     if connect_timeout is None:
         connect_timeout = DEFAULT_CONNECT_TIMEOUT
     check_number(connect_timeout, "--connect-timeout", gt=0, le=3600, unit="s")
+    if scheduler is not None:
+        check_scheduler(scheduler)
     _check_folder(out, resume)
     created = not out.exists()
     try:
@@ -404,6 +404,18 @@ def check_scheduler(address: str) -> None:
         )
     if not rest.strip():
         raise ConfigError(f"--scheduler {address}: no host (e.g. tcp://HOST:8786)")
+    if scheme in ("tcp", "tls"):  # HOST:PORT; dask's client would time out on anything else
+        from distributed.comm.addressing import parse_host_port
+
+        try:
+            host, port = parse_host_port(rest)
+        except ValueError:
+            host, port = "", -1
+        if not str(host).strip() or not 0 < port < 65536:
+            raise ConfigError(
+                f"--scheduler {address}: needs a host and a port in 1 … 65535 "
+                "(e.g. tcp://HOST:8786)"
+            )
 
 
 def _configured_scheduler() -> str | None:
