@@ -413,3 +413,24 @@ def test_class13_scheduler_without_host_and_port_is_refused_at_once(cli, tmp_pat
     refused(cli, "sweep", spec, "--scheduler", address, "--out", tmp_path / "o",
             expect="needs a host and a port in 1 … 65535")  # fmt: skip
     assert time.perf_counter() - t0 < 3 and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    ("section", "text", "expect"),
+    [
+        ("[controller]", 'zero_power = "no"', "controller.zero_power = 'no': must be true or"),
+        ("[rails]", 'enforce_tolerance = "off"', "rails.enforce_tolerance = 'off'"),
+        ("[controller.comfort]", 'feedforward = "yes"', "controller.comfort.feedforward"),
+    ],
+)
+def test_class13_a_string_is_not_a_boolean(cli, tmp_path, section, text, expect):
+    # pydantic read "no", "off" as false and "yes" as true: a quoted word was a setting
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f"{section}\n{text}\n")
+    refused(cli, "params", "--config", cfg, expect=expect)
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\n[sweep.failure]\ntouchdown = "no"\n')
+    refused(cli, "sweep", spec, "--out", tmp_path / "o", expect="failure.touchdown = 'no'")
+    assert not (tmp_path / "o").exists()
+    cfg.write_text(f"{section}\n{text.split('=')[0]}= true\n")  # a TOML boolean is taken
+    assert cli("params", "--config", cfg)[0] == 0

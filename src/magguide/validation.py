@@ -66,7 +66,7 @@ class FrozenModel(BaseModel):
     @field_validator("*", mode="before")
     @classmethod
     def _plain_values(cls, value: Any, info) -> Any:
-        if isinstance(value, bool | list | tuple):  # scalars and tables pass at once
+        if isinstance(value, bool | list | tuple | str):  # numbers and tables pass at once
             check_plain(value, _annotation(cls, info.field_name))
         return value
 
@@ -90,10 +90,21 @@ def check_plain(value: Any, annotation: Any) -> None:
     ValueError
         With the message the one-line formatter shows after the field.
     """
+    if isinstance(value, str):
+        if is_flag(annotation):  # pydantic would read "no", "off", "0" … as false
+            raise ValueError("must be true or false (a TOML boolean), not a string")
+        return
     if isinstance(value, list | tuple) and len(value) > MAX_ITEMS:
         raise ValueError(f"too many values ({len(value)}; at most {MAX_ITEMS})")
     if not accepts_bool(annotation) and contains_bool(value):
         raise ValueError("must be a number, not a boolean")
+
+
+@functools.cache
+def is_flag(annotation: Any) -> bool:
+    """Whether a field holds a boolean and nothing else but None (``bool``, ``bool | None``)."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    return annotation is bool or (len(args) == 1 and args[0] is bool)
 
 
 @functools.cache
