@@ -90,6 +90,11 @@ def test_identify_coil(cli, tmp_path, step):
         ("magnet", "gap,current\n0.003,1\n", "missing column(s) 'force'"),
         ("magnet", "gap,current,force\n0.003,1,nan\n", "not a finite number"),
         ("magnet", "gap,current,force\n0.003,1,400\n0.004,1,300\n", "2 data point(s)"),
+        (  # all-zero forces: a RuntimeWarning and "inf %" of the rms force, exit 0
+            "magnet",
+            "gap,current,force\n0.002,0,0\n0.003,0,0\n0.004,0,0\n0.003,5,0\n0.003,-5,0\n",
+            "column 'force' is 0 N in every row",
+        ),
         ("coil", "time,voltage,current,gap\n0,1,0,0.003\n0,1,0.1,0.003\n", "increase strictly"),
         ("coil", "time,current,gap\n0,0,0.003\n", "missing column(s) 'voltage'"),
     ],

@@ -152,6 +152,8 @@ def identify_magnet(
     p = params if params is not None else default_params()
     free = _free(fit)
     require_points(source, fm.n_points, len(free))
+    if not np.any(fm.force):
+        raise DataError(f"{source}: column 'force' is 0 N in every row (no pull to fit)")
     m = p.magnet
     start = np.array([m.pole_area, m.effective_remanence, m.coercivity, m.height])
     cols = [list(KEYS).index(k) for k in free]
