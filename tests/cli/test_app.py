@@ -29,6 +29,9 @@ COMMANDS = [
     ["plot", "poles"],
     ["plot", "bode"],
     ["plot", "magnet"],
+    ["export", "c"],  # the command groups' flags showed <bool>
+    ["identify", "magnet"],
+    ["identify", "coil"],
     [],
 ]
 
@@ -121,10 +124,12 @@ def test_version(cli):
     assert magguide.__version__ == version("magguide")
 
 
-@pytest.mark.parametrize("group", [[], ["plot"]], ids=["magguide", "plot"])
+@pytest.mark.parametrize(
+    "group", [[], ["plot"], ["export"], ["identify"]], ids=lambda g: " ".join(g) or "magguide"
+)
 def test_a_group_without_command_prints_help_and_exits_0(cli, group):
-    code, out, _ = cli(*group)
-    assert code == 0
+    code, out, err = cli(*group)
+    assert code == 0 and not err  # export, identify: exit 2 and an empty "error:" line
     assert f"Usage: magguide {' '.join(group)}".strip() in out and "Commands" in out
 
 

@@ -86,10 +86,16 @@ app.add_typer(plot_app, name="plot")
 
 
 def command_group(name: str, help: str) -> typer.Typer:
-    """A group of subcommands, ``magguide <name> …``; called without one it shows its help."""
-    group = typer.Typer(help=help, no_args_is_help=True)
+    """A group of subcommands, ``magguide <name> …``; called without one it shows its help
+    (exit status 0, as ``magguide plot``); its commands' flags show no ``<bool>``."""
+    group = typer.Typer(help=help, cls=_Group, rich_markup_mode="markdown")
+    group.callback(invoke_without_command=True)(_help_without_group_command)
     app.add_typer(group, name=name)
     return group
+
+
+def _help_without_group_command(ctx: typer.Context) -> None:
+    _help_without_command(ctx)
 
 
 PIPED_WIDTH = 10_000
