@@ -195,6 +195,9 @@ def refused(cli, tmp_path, *args):
         (["travel", "--sensing", "telepathic"], "--sensing"),
         (["travel", "--observer", "oracle"], "--observer"),
         (["travel", "--height", "600"], "travel.height"),
+        # ignored before: ideal sensing has neither observers nor noise
+        (["travel", "--observer", "kalman"], "--observer: applies to --sensing realistic only"),
+        (["travel", "--sensing", "ideal", "--no-noise"], "--no-noise: applies to --sensing"),
     ],
 )
 def test_simulate_travel_bad_input(cli, tmp_path, args, message):

@@ -344,6 +344,13 @@ def simulate_travel_command(
     check_choice(sensing, "--sensing", SENSING)
     if observer is not None:
         check_choice(observer, "--observer", KINDS)
+    if sensing != "realistic":  # the ideal case measures the full state, noise-free
+        for flag, given in (("--observer", observer is not None), ("--no-noise", not noise)):
+            if given:
+                raise ConfigError(
+                    f"{flag}: applies to --sensing realistic only (--sensing {sensing} "
+                    "measures the full state without noise)"
+                )
     from ..ride.compare import travel_params
 
     if out is not None:
