@@ -149,3 +149,19 @@ def test_interrupted_cli_sweep_resumes_without_losing_or_repeating_a_case(cli, t
         row = table.slice(case, 1).to_pylist()[0]
         assert row["case"] == case
         assert all(row[k] == direct[k][j] for k in direct), case
+
+
+def test_report_option_messages_read_well_without_varied_keys(cli, tmp_path):
+    """Were: '--x foo: not a varied key (varied: )', '--metrics ,: no metric is not a float
+    metric'; the sweep's --out help lost '<spec file name>' to the markdown renderer."""
+    from magguide.sweep import SweepSpec, run_sweep
+
+    spec = SweepSpec.model_validate({"outputs": ["slowest_pole", "stable"]})
+    run_sweep(spec, tmp_path, workers=1, evaluator=lambda case: {"slowest_pole": -1.0,
+              "stable": True}, progress=False)  # fmt: skip
+    code, _, err = cli("sweep-report", tmp_path, "--x", "foo")
+    assert code == 2 and "--x foo: not a varied key (this sweep varies no key)" in err
+    code, _, err = cli("sweep-report", tmp_path, "--metrics", ",")
+    assert code == 2 and "--metrics ,: names no metric with values in this sweep" in err
+    code, out, _ = cli("sweep", "--help")
+    assert code == 0 and "sweeps/NAME" in out

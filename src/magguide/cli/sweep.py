@@ -39,7 +39,9 @@ def sweep(
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="Sweep folder (default: sweeps/<spec file name>)."),
+        typer.Option(
+            "--out", "-o", help="Sweep folder (default: sweeps/NAME, NAME the spec file's stem)."
+        ),
     ] = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="Continue the sweep in --out, keeping finished cases.")
@@ -157,7 +159,8 @@ def _figure_plan(results, metric: str | None, x: str | None, y: str | None):
     keys = results.keys
     for name, value in (("--x", x), ("--y", y)):
         if value is not None and value not in keys:
-            raise ConfigError(f"{name} {value}: not a varied key (varied: {', '.join(keys)})")
+            varied = f"varied: {', '.join(keys)}" if keys else "this sweep varies no key"
+            raise ConfigError(f"{name} {value}: not a varied key ({varied})")
     metrics = [c.name for c in results.metric_columns]
     if metric is not None and metric not in metrics:
         raise ConfigError(f"--metric {metric}: not in this sweep (recorded: {', '.join(metrics)})")
@@ -184,9 +187,10 @@ def _histogram_metrics(results, text: str | None) -> list[str] | None:
     names = [m.strip().strip("|") for m in text.split(",") if m.strip()]
     unknown = [m for m in names if m not in available]
     if unknown or not names:
+        what = f"{unknown[0]} is not a float metric" if unknown else "names no metric"
         raise ConfigError(
-            f"--metrics {text}: {unknown[0] if unknown else 'no metric'} is not a float metric "
-            f"with values in this sweep (available: {', '.join(available)}, or all)"
+            f"--metrics {text}: {what} with values in this sweep (available: "
+            f"{', '.join(available)}, or all)"
         )
     return names
 
