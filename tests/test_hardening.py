@@ -434,3 +434,17 @@ def test_class13_a_string_is_not_a_boolean(cli, tmp_path, section, text, expect)
     assert not (tmp_path / "o").exists()
     cfg.write_text(f"{section}\n{text.split('=')[0]}= true\n")  # a TOML boolean is taken
     assert cli("params", "--config", cfg)[0] == 0
+
+
+def test_class13_report_under_a_file_is_refused_before_the_run(cli, tmp_path, monkeypatch):
+    # was found only at the write, after the simulation: "cannot write (File exists)"
+    import magguide.sim.simulation as simulation
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("simulated although the report could not be written")
+
+    monkeypatch.setattr(simulation, "simulate", no_run)
+    f = tmp_path / "f"
+    f.write_text("mine\n")
+    refused(cli, "report", "wall-impact", "--output", f / "r.html", expect="is a file, not a")
+    assert f.read_text() == "mine\n"
