@@ -448,3 +448,20 @@ def test_class13_report_under_a_file_is_refused_before_the_run(cli, tmp_path, mo
     f.write_text("mine\n")
     refused(cli, "report", "wall-impact", "--output", f / "r.html", expect="is a file, not a")
     assert f.read_text() == "mine\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "expect"),
+    [
+        ('[car]\nmass = "900"\n', "car.mass = '900': must be a number, not a string"),
+        ('[coil]\nturns = "200"\n', "coil.turns = '200': must be a number, not a string"),
+        ('[power]\nbudget = "100"\n', "power.budget = '100': must be a number"),
+    ],
+)
+def test_class13_a_string_is_not_a_number(cli, tmp_path, text, expect):
+    # pydantic read "900" as 900 kg; a quoted number is a TOML string (words were refused)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    refused(cli, "params", "--config", cfg, expect=expect)
+    cfg.write_text('[controller]\nintegrator_pole = "geometric"\n')  # text fields still take text
+    assert cli("params", "--config", cfg)[0] == 0

@@ -93,11 +93,20 @@ def check_plain(value: Any, annotation: Any) -> None:
     if isinstance(value, str):
         if is_flag(annotation):  # pydantic would read "no", "off", "0" … as false
             raise ValueError("must be true or false (a TOML boolean), not a string")
+        if is_number(annotation):  # pydantic would read "900" as 900
+            raise ValueError("must be a number, not a string")
         return
     if isinstance(value, list | tuple) and len(value) > MAX_ITEMS:
         raise ValueError(f"too many values ({len(value)}; at most {MAX_ITEMS})")
     if not accepts_bool(annotation) and contains_bool(value):
         raise ValueError("must be a number, not a boolean")
+
+
+@functools.cache
+def is_number(annotation: Any) -> bool:
+    """Whether a field holds one number and nothing else but None (``float``, ``int | None``)."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    return annotation in (float, int) or (len(args) == 1 and args[0] in (float, int))
 
 
 @functools.cache
