@@ -465,3 +465,19 @@ def test_class13_a_string_is_not_a_number(cli, tmp_path, text, expect):
     refused(cli, "params", "--config", cfg, expect=expect)
     cfg.write_text('[controller]\nintegrator_pole = "geometric"\n')  # text fields still take text
     assert cli("params", "--config", cfg)[0] == 0
+
+
+@pytest.mark.parametrize("out", ["", ".", ".."])
+def test_class13_out_that_is_the_working_folder_is_refused_before_the_run(
+    cli, tmp_path, monkeypatch, out
+):
+    # was found at the swap, after the simulation: "cannot write: Device or resource busy"
+    import magguide.sim.simulation as simulation
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("simulated although --out cannot be replaced")
+
+    monkeypatch.setattr(simulation, "simulate", no_run)
+    (tmp_path / "empty").mkdir()
+    monkeypatch.chdir(tmp_path / "empty")
+    refused(cli, "simulate", "wall-impact", "--out", out, expect="is the working folder")

@@ -351,6 +351,11 @@ def check_output_folder(out: Path, outputs: Collection[str], flag: str = "--out"
     out = Path(out)
     if out.is_symlink() or (out.exists() and not out.is_dir()):
         raise ConfigError(f"{flag} {out}: exists and is not a folder (MagGuide replaces no file)")
+    if Path.cwd().resolve().is_relative_to(out.resolve()):  # '', '.', '..': found at the swap
+        raise ConfigError(
+            f"{flag} {str(out) or repr('')}: is the working folder or holds it, and an output "
+            "folder is replaced as a whole; give a new folder (e.g. out/run1)"
+        )
     if out.is_dir() and any(out.iterdir()):
         if not (outputs and all((out / f).is_file() for f in outputs)):
             first = sorted(p.name for p in out.iterdir())[0]
