@@ -481,3 +481,9 @@ def test_class13_out_that_is_the_working_folder_is_refused_before_the_run(
     (tmp_path / "empty").mkdir()
     monkeypatch.chdir(tmp_path / "empty")
     refused(cli, "simulate", "wall-impact", "--out", out, expect="is the working folder")
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero")
+def test_class13_an_endless_input_file_is_refused(cli):
+    # was read to the end: a MemoryError traceback (or all of the memory)
+    refused(cli, "params", "--config", "/dev/zero", expect="larger than 64 MiB")

@@ -403,6 +403,10 @@ def _construct(dc: type, raw_init, self: Any, kwargs: dict[str, Any], prefix: st
 # -- files ---------------------------------------------------------------------------------------
 
 
+MAX_FILE_BYTES = 64 << 20
+"""Largest input file read (configuration, scenario, sweep spec, force table) [bytes]."""
+
+
 def read_bytes(path: str | Path, what: str = "file") -> bytes:
     """The bytes of a file; every reason it cannot be read is one :class:`ConfigError` line.
 
@@ -413,7 +417,11 @@ def read_bytes(path: str | Path, what: str = "file") -> bytes:
     """
     p = Path(path)
     try:
-        return p.read_bytes()
+        with p.open("rb") as fh:  # bounded: /dev/zero or a runaway pipe never ends
+            data = fh.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
+            raise ConfigError(f"{p}: {what} larger than {MAX_FILE_BYTES >> 20} MiB (not an input)")
+        return data
     except FileNotFoundError:
         raise ConfigError(f"{p}: {what} not found") from None
     except IsADirectoryError:
