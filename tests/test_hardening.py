@@ -487,3 +487,4 @@ def test_class13_out_that_is_the_working_folder_is_refused_before_the_run(
 def test_class13_an_endless_input_file_is_refused(cli):
     # was read to the end: a MemoryError traceback (or all of the memory)
     refused(cli, "params", "--config", "/dev/zero", expect="larger than 64 MiB")
+    refused(cli, "identify", "magnet", "/dev/zero", expect="larger than 64 MiB")  # CSV reader

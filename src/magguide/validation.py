@@ -472,11 +472,17 @@ def read_csv_text(path: Path, error: type[Exception], what: str | None = None) -
     magguide.errors.ConfigError: nowhere.csv: rail profile file not found
     """
     try:
-        return path.read_text()
+        with Path(path).open() as fh:  # bounded, as read_bytes
+            text = fh.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise error(f"{path}: {what or 'file'} not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise error(f"{path}: cannot read{' ' + what if what else ''}: {exc}") from None
+    if len(text) > MAX_FILE_BYTES:
+        raise error(
+            f"{path}: {what or 'file'} larger than {MAX_FILE_BYTES >> 20} MiB (not an input)"
+        )
+    return text
 
 
 def read_toml(path: str | Path, what: str = "configuration file") -> dict[str, Any]:
