@@ -71,10 +71,10 @@ def test_class01_permission_and_other_io_errors_are_one_line(monkeypatch, tmp_pa
         (OSError(5, "I/O error"), "I/O error"),
     ):
 
-        def refuse(self, exc=exc):
+        def refuse(self, *args, exc=exc, **kwargs):
             raise exc
 
-        monkeypatch.setattr(Path, "read_bytes", refuse)
+        monkeypatch.setattr(Path, "open", refuse)  # read_bytes reads through Path.open
         with pytest.raises(ConfigError, match=expect) as info:
             load_params(path)
         assert "\n" not in str(info.value)
