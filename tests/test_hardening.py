@@ -71,10 +71,10 @@ def test_class01_permission_and_other_io_errors_are_one_line(monkeypatch, tmp_pa
         (OSError(5, "I/O error"), "I/O error"),
     ):
 
-        def refuse(self, exc=exc):
+        def refuse(self, *args, exc=exc, **kwargs):
             raise exc
 
-        monkeypatch.setattr(Path, "read_bytes", refuse)
+        monkeypatch.setattr(Path, "open", refuse)  # read_bytes reads through Path.open
         with pytest.raises(ConfigError, match=expect) as info:
             load_params(path)
         assert "\n" not in str(info.value)
@@ -345,3 +345,146 @@ def test_check_memory_reads_again_unless_far_below_a_recent_reading(monkeypatch)
     monkeypatch.setattr(validation, "available_memory", lambda: 2**20)
     with pytest.raises(ConfigError):
         validation.check_memory(2**20, "a", "b")  # another source: read, refused
+
+
+# -- 13: found by fuzzing the command line ---------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "expect"),
+    [
+        ('outputs = ["min_gap", "min_gap"]\n', "outputs: metric 'min_gap' is given twice"),
+        ('[sweep.vary."car.mass"]\nvalues = [nan]\n', "values[0] = nan: Input should be a finite"),
+        ('[sweep.vary."car.mass"]\nvalues = [1.0, "a"]\n', "values[1] = 'a': Input should be a"),
+        ('[sweep.vary."coil.turns"]\nvalues = [200.5]\n', "integer parameter takes whole-number"),
+        (
+            'cases = 2\n[sweep.vary."coil.turns"]\ndistribution = "uniform"\nlow = 190\nhigh = 210\n',
+            "integer parameter takes whole-number",
+        ),
+        ("[sweep.controller]\nsample_rate = 1e300\n", "controller.sample_rate = 1e+300"),
+    ],
+)
+def test_class13_sweep_specs_refused_before_any_case(cli, tmp_path, text, expect):
+    # duplicate outputs ran and then crashed with a pyarrow traceback; a number grid's bad
+    # value said "should be a valid boolean"; an integer key drawn from a distribution or
+    # on fractions failed every case; a huge sample rate failed without naming it
+    spec = tmp_path / "s.toml"
+    spec.write_text("[sweep]\nduration = 0.05\n" + text)
+    line = refused(cli, "sweep", spec, "--out", tmp_path / "o", "--workers", "1", expect=expect)
+    assert "boolean" not in line.replace("true/false for a boolean key", "")
+    assert not (tmp_path / "o").exists()
+
+
+def test_class13_integer_keys_on_whole_numbers_and_boolean_grids_still_parse():
+    from magguide.sweep import sweep_from_dict
+
+    spec = sweep_from_dict({"vary": {"coil.turns": {"start": 100, "stop": 200, "num": 3}}})
+    assert spec.vary["coil.turns"].points.tolist() == [100.0, 150.0, 200.0]
+    grid = sweep_from_dict({"vary": {"controller.zero_power": [False, True]}}).vary
+    assert grid["controller.zero_power"].values == (False, True)
+
+
+def test_class13_design_sample_rate_names_its_range(cli):
+    refused(cli, "design", "--sample-rate", "1e300", expect="sample_rate = 1e+300: must be > 0")
+    code, _, err = cli("design", "--sample-rate", "1e7")
+    assert code == 0, err
+
+
+def test_class13_export_out_that_is_a_file_is_refused(cli, tmp_path):
+    f = tmp_path / "f"
+    f.write_text("mine\n")
+    refused(cli, "export", "c", "--out", f, expect="exists and is not a folder")
+    refused(cli, "export", "c", "--out", f / "sub", expect="is a file, not a folder")
+    assert f.read_text() == "mine\n"
+    d = tmp_path / "d"
+    (d / "magguide_ctrl.c").mkdir(parents=True)
+    refused(cli, "export", "c", "--out", d, expect="magguide_ctrl.c is a folder")
+    assert sorted(p.name for p in d.iterdir()) == ["magguide_ctrl.c"]  # nothing half-written
+
+
+@pytest.mark.parametrize("address", ["not a url", "tcp://x", "tcp://host:abc", "tcp://h:70000"])
+def test_class13_scheduler_without_host_and_port_is_refused_at_once(cli, tmp_path, address):
+    # dask's client timed out on them after 5 s and printed a traceback at exit
+    import time
+
+    spec = tmp_path / "s.toml"
+    spec.write_text("[sweep]\nduration = 0.05\n")
+    t0 = time.perf_counter()
+    refused(cli, "sweep", spec, "--scheduler", address, "--out", tmp_path / "o",
+            expect="needs a host and a port in 1 … 65535")  # fmt: skip
+    assert time.perf_counter() - t0 < 3 and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    ("section", "text", "expect"),
+    [
+        ("[controller]", 'zero_power = "no"', "controller.zero_power = 'no': must be true or"),
+        ("[rails]", 'enforce_tolerance = "off"', "rails.enforce_tolerance = 'off'"),
+        ("[controller.comfort]", 'feedforward = "yes"', "controller.comfort.feedforward"),
+    ],
+)
+def test_class13_a_string_is_not_a_boolean(cli, tmp_path, section, text, expect):
+    # pydantic read "no", "off" as false and "yes" as true: a quoted word was a setting
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f"{section}\n{text}\n")
+    refused(cli, "params", "--config", cfg, expect=expect)
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\n[sweep.failure]\ntouchdown = "no"\n')
+    refused(cli, "sweep", spec, "--out", tmp_path / "o", expect="failure.touchdown = 'no'")
+    assert not (tmp_path / "o").exists()
+    cfg.write_text(f"{section}\n{text.split('=')[0]}= true\n")  # a TOML boolean is taken
+    assert cli("params", "--config", cfg)[0] == 0
+
+
+def test_class13_report_under_a_file_is_refused_before_the_run(cli, tmp_path, monkeypatch):
+    # was found only at the write, after the simulation: "cannot write (File exists)"
+    import magguide.sim.simulation as simulation
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("simulated although the report could not be written")
+
+    monkeypatch.setattr(simulation, "simulate", no_run)
+    f = tmp_path / "f"
+    f.write_text("mine\n")
+    refused(cli, "report", "wall-impact", "--output", f / "r.html", expect="is a file, not a")
+    assert f.read_text() == "mine\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "expect"),
+    [
+        ('[car]\nmass = "900"\n', "car.mass = '900': must be a number, not a string"),
+        ('[coil]\nturns = "200"\n', "coil.turns = '200': must be a number, not a string"),
+        ('[power]\nbudget = "100"\n', "power.budget = '100': must be a number"),
+    ],
+)
+def test_class13_a_string_is_not_a_number(cli, tmp_path, text, expect):
+    # pydantic read "900" as 900 kg; a quoted number is a TOML string (words were refused)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    refused(cli, "params", "--config", cfg, expect=expect)
+    cfg.write_text('[controller]\nintegrator_pole = "geometric"\n')  # text fields still take text
+    assert cli("params", "--config", cfg)[0] == 0
+
+
+@pytest.mark.parametrize("out", ["", ".", ".."])
+def test_class13_out_that_is_the_working_folder_is_refused_before_the_run(
+    cli, tmp_path, monkeypatch, out
+):
+    # was found at the swap, after the simulation: "cannot write: Device or resource busy"
+    import magguide.sim.simulation as simulation
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("simulated although --out cannot be replaced")
+
+    monkeypatch.setattr(simulation, "simulate", no_run)
+    (tmp_path / "empty").mkdir()
+    monkeypatch.chdir(tmp_path / "empty")
+    refused(cli, "simulate", "wall-impact", "--out", out, expect="is the working folder")
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero")
+def test_class13_an_endless_input_file_is_refused(cli):
+    # was read to the end: a MemoryError traceback (or all of the memory)
+    refused(cli, "params", "--config", "/dev/zero", expect="larger than 64 MiB")
+    refused(cli, "identify", "magnet", "/dev/zero", expect="larger than 64 MiB")  # CSV reader

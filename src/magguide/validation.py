@@ -66,7 +66,7 @@ class FrozenModel(BaseModel):
     @field_validator("*", mode="before")
     @classmethod
     def _plain_values(cls, value: Any, info) -> Any:
-        if isinstance(value, bool | list | tuple):  # scalars and tables pass at once
+        if isinstance(value, bool | list | tuple | str):  # numbers and tables pass at once
             check_plain(value, _annotation(cls, info.field_name))
         return value
 
@@ -90,10 +90,30 @@ def check_plain(value: Any, annotation: Any) -> None:
     ValueError
         With the message the one-line formatter shows after the field.
     """
+    if isinstance(value, str):
+        if is_flag(annotation):  # pydantic would read "no", "off", "0" … as false
+            raise ValueError("must be true or false (a TOML boolean), not a string")
+        if is_number(annotation):  # pydantic would read "900" as 900
+            raise ValueError("must be a number, not a string")
+        return
     if isinstance(value, list | tuple) and len(value) > MAX_ITEMS:
         raise ValueError(f"too many values ({len(value)}; at most {MAX_ITEMS})")
     if not accepts_bool(annotation) and contains_bool(value):
         raise ValueError("must be a number, not a boolean")
+
+
+@functools.cache
+def is_number(annotation: Any) -> bool:
+    """Whether a field holds one number and nothing else but None (``float``, ``int | None``)."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    return annotation in (float, int) or (len(args) == 1 and args[0] in (float, int))
+
+
+@functools.cache
+def is_flag(annotation: Any) -> bool:
+    """Whether a field holds a boolean and nothing else but None (``bool``, ``bool | None``)."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    return annotation is bool or (len(args) == 1 and args[0] is bool)
 
 
 @functools.cache
@@ -383,6 +403,10 @@ def _construct(dc: type, raw_init, self: Any, kwargs: dict[str, Any], prefix: st
 # -- files ---------------------------------------------------------------------------------------
 
 
+MAX_FILE_BYTES = 64 << 20
+"""Largest input file read (configuration, scenario, sweep spec, force table) [bytes]."""
+
+
 def read_bytes(path: str | Path, what: str = "file") -> bytes:
     """The bytes of a file; every reason it cannot be read is one :class:`ConfigError` line.
 
@@ -393,7 +417,11 @@ def read_bytes(path: str | Path, what: str = "file") -> bytes:
     """
     p = Path(path)
     try:
-        return p.read_bytes()
+        with p.open("rb") as fh:  # bounded: /dev/zero or a runaway pipe never ends
+            data = fh.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
+            raise ConfigError(f"{p}: {what} larger than {MAX_FILE_BYTES >> 20} MiB (not an input)")
+        return data
     except FileNotFoundError:
         raise ConfigError(f"{p}: {what} not found") from None
     except IsADirectoryError:
@@ -444,11 +472,17 @@ def read_csv_text(path: Path, error: type[Exception], what: str | None = None) -
     magguide.errors.ConfigError: nowhere.csv: rail profile file not found
     """
     try:
-        return path.read_text()
+        with Path(path).open() as fh:  # bounded, as read_bytes
+            text = fh.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise error(f"{path}: {what or 'file'} not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise error(f"{path}: cannot read{' ' + what if what else ''}: {exc}") from None
+    if len(text) > MAX_FILE_BYTES:
+        raise error(
+            f"{path}: {what or 'file'} larger than {MAX_FILE_BYTES >> 20} MiB (not an input)"
+        )
+    return text
 
 
 def read_toml(path: str | Path, what: str = "configuration file") -> dict[str, Any]:

@@ -86,10 +86,16 @@ app.add_typer(plot_app, name="plot")
 
 
 def command_group(name: str, help: str) -> typer.Typer:
-    """A group of subcommands, ``magguide <name> …``; called without one it shows its help."""
-    group = typer.Typer(help=help, no_args_is_help=True)
+    """A group of subcommands, ``magguide <name> …``; called without one it shows its help
+    (exit status 0, as ``magguide plot``); its commands' flags show no ``<bool>``."""
+    group = typer.Typer(help=help, cls=_Group, rich_markup_mode="markdown")
+    group.callback(invoke_without_command=True)(_help_without_group_command)
     app.add_typer(group, name=name)
     return group
+
+
+def _help_without_group_command(ctx: typer.Context) -> None:
+    _help_without_command(ctx)
 
 
 PIPED_WIDTH = 10_000
@@ -345,6 +351,11 @@ def check_output_folder(out: Path, outputs: Collection[str], flag: str = "--out"
     out = Path(out)
     if out.is_symlink() or (out.exists() and not out.is_dir()):
         raise ConfigError(f"{flag} {out}: exists and is not a folder (MagGuide replaces no file)")
+    if Path.cwd().resolve().is_relative_to(out.resolve()):  # '', '.', '..': found at the swap
+        raise ConfigError(
+            f"{flag} {str(out) or repr('')}: is the working folder or holds it, and an output "
+            "folder is replaced as a whole; give a new folder (e.g. out/run1)"
+        )
     if out.is_dir() and any(out.iterdir()):
         if not (outputs and all((out / f).is_file() for f in outputs)):
             first = sorted(p.name for p in out.iterdir())[0]
