@@ -73,6 +73,7 @@ def test_design_table_keeps_units_and_every_digit_when_piped(cli):
         (["design"], ["<paper|lqr|poles|comfort>", "[Hz]"]),
         (["simulate"], ["<digital|continuous>", "<ideal|realistic>", "<kalman|luenberger>"]),
         (["plot", "bode"], ["<paper|lqr|poles|comfort>"]),
+        (["export", "c"], ["<paper|lqr|poles>", "<ideal|realistic>", "<digital|continuous>"]),
     ],
 )
 def test_help_shows_units_and_choices(cli, command, phrases):

@@ -45,12 +45,15 @@ def test_export_c_keeps_other_files_and_takes_config_and_method(cli, tmp_path):
         (["--controller", "continuous"], "only a digital controller can be exported"),
         (["--sensing", "telepathic"], "sensing = 'telepathic'"),
         (["--method", "magic"], "method = 'magic'"),
+        (["--method", "comfort"], "method 'comfort': the export covers"),  # was a traceback
     ],
 )
 def test_export_c_bad_input_one_line_exit_2(cli, tmp_path, args, message):
-    code, _, err = cli("export", "c", "--out", str(tmp_path), *args)
+    out = tmp_path / "ctrl"
+    code, _, err = cli("export", "c", "--out", str(out), *args)
     assert code == 2 and message in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not out.exists()  # nothing left that looks like an export
 
 
 def test_export_c_needs_out(cli):

@@ -177,6 +177,10 @@ def test_what_cannot_be_exported_says_so():
         ControllerStepper(design_controller())
     with pytest.raises(DesignError, match="sensing"):
         digital_controller(sensing="psychic")
+    with pytest.raises(DesignError, match="method 'comfort'"):  # also from the parameters
+        digital_controller(
+            magguide.default_params().with_overrides({"controller": {"method": "comfort"}})
+        )
     ideal = design_controller(sample_rate=10e3)
     with pytest.raises(ConfigError, match="shape"):
         ControllerStepper(ideal).step(np.zeros(3))

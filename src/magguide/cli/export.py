@@ -13,6 +13,7 @@ from .app import (
     ConfigOption,
     JsonOption,
     check_writable_parent,
+    choices,
     command_group,
     console,
     params_from_option,
@@ -62,7 +63,12 @@ def export_c(
     config: ConfigOption = None,
     method: Annotated[
         str | None,
-        typer.Option("--method", "-m", help="Design method: paper, lqr or poles."),
+        typer.Option(
+            "--method",
+            "-m",
+            help="Design method: paper, lqr or poles.",
+            **choices("paper", "lqr", "poles"),
+        ),  # fmt: skip
     ] = None,
     sensing: Annotated[
         str,
@@ -70,6 +76,7 @@ def export_c(
             "--sensing",
             help="ideal (gaps, currents and gap rates; full state) or realistic (gaps and "
             "currents; Kalman/Luenberger observers of observer.kind, one sample of delay).",
+            **choices("ideal", "realistic"),
         ),
     ] = "ideal",
     float32: Annotated[
@@ -78,7 +85,9 @@ def export_c(
     controller: Annotated[
         str,
         typer.Option(
-            "--controller", help="digital (at controller.sample_rate; only it can be exported)."
+            "--controller",
+            help="digital (at controller.sample_rate; only it can be exported).",
+            **choices("digital", "continuous"),
         ),
     ] = "digital",
     json: JsonOption = False,

@@ -409,7 +409,7 @@ def digital_controller(
     Raises
     ------
     DesignError
-        A continuous design, unknown sensing or a failed design.
+        A continuous design, the method ``comfort``, unknown sensing or a failed design.
     """
     from ..control.design import Design, design_controller
 
@@ -425,6 +425,12 @@ def digital_controller(
             )
     else:
         p = source if source is not None else default_params()
+        if (method or p.controller.method) == "comfort":
+            raise DesignError(
+                "method 'comfort': the export covers the methods paper, lqr and poles (the "
+                "comfort controller also reads accelerometers and the motor position, which "
+                "the exported interface of gaps and currents does not carry)"
+            )
         topo = topology if topology is not None else default_topology(p.geometry)
         delay = True if sensing == "realistic" else None
         design = design_controller(
