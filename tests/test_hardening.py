@@ -362,6 +362,7 @@ def test_check_memory_reads_again_unless_far_below_a_recent_reading(monkeypatch)
             "integer parameter takes whole-number",
         ),
         ("[sweep.controller]\nsample_rate = 1e300\n", "controller.sample_rate = 1e+300"),
+        ("[sweep.load]\nmass = 1e30\n", "load.mass = 1e+30"),  # every case failed
     ],
 )
 def test_class13_sweep_specs_refused_before_any_case(cli, tmp_path, text, expect):

@@ -57,6 +57,7 @@ from pydantic import (
 
 from ..errors import ConfigError
 from ..params import Params
+from ..sim.scenarios import MAX_LOAD
 from ..validation import FrozenModel, check_path, echo, one_line, read_toml
 from .metrics import METRICS
 
@@ -435,7 +436,9 @@ class SweepSpec(_Model):
 class SweepLoad(_Model):
     """A load standing on the car floor (at ``geometry.floor_height``)."""
 
-    mass: float = Field(0.0, ge=0, description="load mass [kg]; 0 for none")
+    mass: float = Field(
+        0.0, ge=0, le=MAX_LOAD, description="load mass [kg], in [0, 1e5]; 0 for none"
+    )
     x: float = Field(0.0, description="floor point x relative to O [m]")
     y: float = Field(0.0, description="floor point y relative to O [m]")
 
