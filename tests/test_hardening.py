@@ -489,3 +489,15 @@ def test_class13_an_endless_input_file_is_refused(cli):
     # was read to the end: a MemoryError traceback (or all of the memory)
     refused(cli, "params", "--config", "/dev/zero", expect="larger than 64 MiB")
     refused(cli, "identify", "magnet", "/dev/zero", expect="larger than 64 MiB")  # CSV reader
+
+
+def test_class13_a_configuration_with_a_byte_order_mark_reads_as_without(tmp_path):
+    # it was refused as "Invalid statement (at line 1, column 1)"
+    from magguide import load_params
+
+    text = "[car]\nmass = 900.0\n"
+    plain, bom = tmp_path / "plain.toml", tmp_path / "bom.toml"
+    plain.write_text(text, encoding="utf-8")
+    bom.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert load_params(bom) == load_params(plain)
+    assert load_params(bom).car.mass == 900.0

@@ -434,6 +434,7 @@ def read_bytes(path: str | Path, what: str = "file") -> bytes:
 
 def read_text(path: str | Path, what: str = "file") -> str:
     """The UTF-8 text of a file (see :func:`read_bytes`); binary or Latin-1 files are refused.
+    A leading byte-order mark (as some Windows editors write) is dropped.
 
     Examples
     --------
@@ -446,7 +447,7 @@ def read_text(path: str | Path, what: str = "file") -> str:
     """
     data = read_bytes(path, what)
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ConfigError(
             f"{path}: not a UTF-8 text {what} (byte {exc.start + 1} is 0x{data[exc.start]:02x}; "
