@@ -473,24 +473,24 @@ def check_key(key: str) -> None:
         )
 
 
-def is_int_key(key: str) -> bool:
-    """Whether ``key`` names an integer parameter (``coil.turns``, ``simulation.seed``)."""
+def _key_annotation(key: str) -> Any:
+    """The annotation of the parameter ``section.name`` (None if there is none)."""
     section, _, name = key.partition(".")
     model = Params.model_fields.get(section)
     if model is None:
-        return False
+        return None
     info = model.annotation.model_fields.get(name)  # type: ignore[union-attr]
-    return info is not None and info.annotation is int
+    return None if info is None else info.annotation
+
+
+def is_int_key(key: str) -> bool:
+    """Whether ``key`` names an integer parameter (``coil.turns``, ``simulation.seed``)."""
+    return _key_annotation(key) is int
 
 
 def is_bool_key(key: str) -> bool:
     """Whether ``key`` names a boolean parameter (varied on a grid of false/true)."""
-    section, _, name = key.partition(".")
-    model = Params.model_fields.get(section)
-    if model is None:
-        return False
-    info = model.annotation.model_fields.get(name)  # type: ignore[union-attr]
-    return info is not None and info.annotation is bool
+    return _key_annotation(key) is bool
 
 
 def _parse_dimension(key: str, dim: Any) -> Any:
