@@ -37,6 +37,7 @@ import os
 import re
 import time
 import tomllib
+import types
 import typing
 import warnings
 from collections.abc import Mapping, Sequence
@@ -103,17 +104,22 @@ def check_plain(value: Any, annotation: Any) -> None:
 
 
 @functools.cache
+def _sole_type(annotation: Any) -> Any:
+    """``X`` for an annotation ``X`` or ``X | None``; None for a wider union."""
+    if typing.get_origin(annotation) not in (typing.Union, types.UnionType):
+        return annotation  # list[float] stays a list
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    return args[0] if len(args) == 1 else None
+
+
 def is_number(annotation: Any) -> bool:
     """Whether a field holds one number and nothing else but None (``float``, ``int | None``)."""
-    args = [a for a in typing.get_args(annotation) if a is not type(None)]
-    return annotation in (float, int) or (len(args) == 1 and args[0] in (float, int))
+    return _sole_type(annotation) in (float, int)
 
 
-@functools.cache
 def is_flag(annotation: Any) -> bool:
     """Whether a field holds a boolean and nothing else but None (``bool``, ``bool | None``)."""
-    args = [a for a in typing.get_args(annotation) if a is not type(None)]
-    return annotation is bool or (len(args) == 1 and args[0] is bool)
+    return _sole_type(annotation) is bool
 
 
 @functools.cache
@@ -405,6 +411,18 @@ def _construct(dc: type, raw_init, self: Any, kwargs: dict[str, Any], prefix: st
 
 MAX_FILE_BYTES = 64 << 20
 """Largest input file read (configuration, scenario, sweep spec, force table) [bytes]."""
+
+
+def check_writable_parent(path: str | Path, flag: str) -> None:
+    """Refuse a path whose nearest existing ancestor is a file or cannot be written into
+    (one :class:`ConfigError` line starting with ``flag``), before any work is done."""
+    ancestor = Path(os.path.abspath(path)).parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ConfigError(f"{flag} {path}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag} {path}: cannot write into {ancestor} (permission denied)")
 
 
 def read_bytes(path: str | Path, what: str = "file") -> bytes:
@@ -855,6 +873,7 @@ __all__ = [
     "check_number",
     "check_path",
     "check_plain",
+    "check_writable_parent",
     "check_run_memory",
     "check_type",
     "contains_bool",

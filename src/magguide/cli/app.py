@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import sys
 import tempfile
@@ -24,7 +23,7 @@ from .. import __version__
 from ..errors import ConfigError
 from ..jsonio import to_jsonable
 from ..params import Params, load_params
-from ..validation import apply_umask
+from ..validation import apply_umask, check_writable_parent
 
 
 class _Group(TyperGroup):
@@ -322,17 +321,6 @@ def check_figure_path(path: Path, flag: str = "--output") -> None:
     if path.is_dir():
         raise ConfigError(f"{flag} {path}: is a folder, expected a figure file")
     check_writable_parent(path, flag)
-
-
-def check_writable_parent(path: Path, flag: str) -> None:
-    """Refuse a path whose nearest existing ancestor is a file or cannot be written into."""
-    ancestor = Path(os.path.abspath(path)).parent
-    while not ancestor.exists() and ancestor != ancestor.parent:
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise ConfigError(f"{flag} {path}: {ancestor} is a file, not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise ConfigError(f"{flag} {path}: cannot write into {ancestor} (permission denied)")
 
 
 def write_figure(fig: Any, path: Path, flag: str = "--output") -> Path:

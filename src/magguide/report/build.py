@@ -14,6 +14,7 @@ from typing import Any
 from ..errors import ConfigError
 from ..model.topology import default_topology
 from ..params import Params, load_params
+from ..validation import check_writable_parent
 from .html import FigureFormat, esc
 from .model_sections import linearisation_section, parameters_section, topology_section
 from .template import Section, page
@@ -155,13 +156,7 @@ def check_output(path: Path) -> None:
         raise ConfigError(f"output {path}: report suffix must be .html or .htm")
     if path.is_dir():
         raise ConfigError(f"output {path}: is a directory, expected an .html file")
-    ancestor = Path(os.path.abspath(path)).parent
-    while not ancestor.exists() and ancestor != ancestor.parent:
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():  # found only at the write, after the simulation
-        raise ConfigError(f"output {path}: {ancestor} is a file, not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise ConfigError(f"output {path}: cannot write into {ancestor} (permission denied)")
+    check_writable_parent(path, "output")  # found only at the write, after the simulation
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
