@@ -259,10 +259,17 @@ class ComfortControllerParams(_Section):
     )
 
 
+MAX_SAMPLE_RATE = 1e7
+"""Highest controller sample rate [Hz] (faster, the discrete poles crowd at z = 1 and the
+pole placement fails without naming the rate); also the sweeps' and designs' bound."""
+
+
 class ControllerParams(_Section):
     """Per-DOF state controller and its digital implementation."""
 
-    sample_rate: float = Field(10e3, gt=0, le=1e7, description="controller sample rate [Hz]")
+    sample_rate: float = Field(
+        10e3, gt=0, le=MAX_SAMPLE_RATE, description="controller sample rate [Hz]"
+    )
     method: Literal["paper", "lqr", "poles", "comfort"] = Field(
         "paper", description="design method: paper, lqr, poles or comfort [-]"
     )

@@ -64,7 +64,7 @@ from ..errors import DesignError
 from ..model.carbody import Load
 from ..model.linear import augment_integrator, discrete_design_model, dof_plant
 from ..model.topology import COORDINATES, Topology, default_topology
-from ..params import Params, as_params, frozen, section_key
+from ..params import MAX_SAMPLE_RATE, Params, as_params, frozen, section_key
 from ..validation import check_type
 from .law import StateFeedback
 from .poles import Balancing, balancing, z_to_s  # noqa: F401  (z_to_s re-exported)
@@ -790,10 +790,6 @@ def design_controller(
         _DESIGNS.put(key, design)
     return design
 
-
-MAX_SAMPLE_RATE = 1e7
-"""Highest design sample rate [Hz], the bound of ``controller.sample_rate`` (faster, the
-discrete poles crowd at z = 1 and the pole placement fails without naming the rate)."""
 
 _DESIGNS: Memo = Memo(64)
 """Designs kept by :func:`design_controller` (least recently used dropped first)."""

@@ -56,7 +56,7 @@ from pydantic import (
 )
 
 from ..errors import ConfigError
-from ..params import Params
+from ..params import MAX_SAMPLE_RATE, Params
 from ..sim.scenarios import MAX_LOAD
 from ..validation import FrozenModel, check_path, echo, one_line, read_toml
 from .metrics import METRICS
@@ -220,7 +220,7 @@ class ControllerSpec(_Model):
     sample_rate: float | None = Field(
         None,
         gt=0,
-        le=1e7,
+        le=MAX_SAMPLE_RATE,
         description="controller sample rate [Hz], in (0, 1e7] (default: the parameters')",
     )
     delay: bool | None = Field(None, description="design with one sample of computation delay")
