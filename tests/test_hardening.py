@@ -452,6 +452,37 @@ def test_class13_report_under_a_file_is_refused_before_the_run(cli, tmp_path, mo
 
 
 @pytest.mark.parametrize(
+    ("section", "text", "expect"),
+    [
+        ("[controller]", "zero_power = 1", "controller.zero_power = 1: must be true or false"),
+        ("[rails]", "enforce_tolerance = 0", "rails.enforce_tolerance = 0: must be true or"),
+        ("[controller.comfort]", "feedforward = 1.0", "controller.comfort.feedforward = 1.0"),
+    ],
+)
+def test_class13_a_number_is_not_a_boolean(cli, tmp_path, section, text, expect):
+    # pydantic read 1 and 0.0 as booleans: a number was a setting
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f"{section}\n{text}\n")
+    refused(cli, "params", "--config", cfg, expect=expect)
+    spec = tmp_path / "s.toml"
+    spec.write_text("[sweep]\n[sweep.failure]\ntouchdown = 0\n")
+    refused(cli, "sweep", spec, "--out", tmp_path / "o", expect="failure.touchdown = 0")
+    assert not (tmp_path / "o").exists()
+
+
+def test_class13_a_swept_boolean_reaches_the_parameters_as_a_boolean():
+    # the sweep's grid holds 0.0 and 1.0; the parameters take only true or false
+    from magguide import default_params
+    from magguide.sweep.cases import Case
+
+    case = Case(0, {"controller.zero_power": 1.0, "car.mass": 900.0})
+    over = case.param_overrides()
+    assert over == {"controller": {"zero_power": True}, "car": {"mass": 900.0}}
+    assert over["controller"]["zero_power"] is True  # not 1.0, which equals True
+    assert case.params(default_params()).controller.zero_power is True
+
+
+@pytest.mark.parametrize(
     ("text", "expect"),
     [
         ('[car]\nmass = "900"\n', "car.mass = '900': must be a number, not a string"),

@@ -69,6 +69,9 @@ class FrozenModel(BaseModel):
     def _plain_values(cls, value: Any, info) -> Any:
         if isinstance(value, bool | list | tuple | str):  # numbers and tables pass at once
             check_plain(value, _annotation(cls, info.field_name))
+        elif isinstance(value, int | float) and _is_flag_field(cls, info.field_name):
+            # pydantic would read 1 and 0.0 as booleans
+            raise ValueError("must be true or false (a TOML boolean), not a number")
         return value
 
 
@@ -76,6 +79,11 @@ class FrozenModel(BaseModel):
 def _annotation(cls: type, name: str | None) -> Any:
     field = cls.model_fields.get(name) if name else None
     return field.annotation if field is not None else Any
+
+
+@functools.cache
+def _is_flag_field(cls: type, name: str | None) -> bool:
+    return is_flag(_annotation(cls, name))
 
 
 MAX_ITEMS = 100_000

@@ -34,7 +34,7 @@ from ..errors import ConfigError, DesignError, MagGuideError, SimulationError
 from ..params import Params
 from .metrics import METRICS, Metric  # noqa: F401  (re-exported)
 from .sampling import case_values
-from .spec import RAIL_KEYS, SWEEP_KEYS, SweepSpec
+from .spec import RAIL_KEYS, SWEEP_KEYS, SweepSpec, is_bool_key
 from .store import Column
 
 COORDINATE_NAMES = COORDINATES
@@ -71,13 +71,14 @@ class Case:
     values: Mapping[str, float] = field(default_factory=dict)
 
     def param_overrides(self) -> dict[str, dict[str, float]]:
-        """Nested ``{section: {key: value}}`` overrides of the parameter keys."""
-        out: dict[str, dict[str, float]] = {}
+        """Nested ``{section: {key: value}}`` overrides of the parameter keys (a boolean
+        key's grid value 0.0 or 1.0 as ``False`` or ``True``)."""
+        out: dict[str, dict[str, float | bool]] = {}
         for key, value in self.values.items():
             if key in SWEEP_KEYS:
                 continue
             section, _, name = key.partition(".")
-            out.setdefault(section, {})[name] = value
+            out.setdefault(section, {})[name] = bool(value) if is_bool_key(key) else value
         return out
 
     def params(self, base: Params) -> Params:
