@@ -9,6 +9,9 @@
    the same run.
 3. The engine alone (``Engine.run``: the compiled kernel and its inputs) on 2 s of the wall
    impact: × real time and ns per 100 µs step, wall and thread time, one core.
+   Items 2 and 3 also with ``simulation.integrator = "heun"`` (Heun's second-order step:
+   one right-hand side less, gaps within 1.2e-8 m of the tight reference instead of
+   7.7e-11 m), marked "heun".
 4. The engine against the exact equations' ``solve_ivp`` (:mod:`magguide.sim.reference`,
    LSODA rtol 1e-8, atol 1e-11) on 1 s of the continuous case: ratio and gap difference.
 
@@ -96,22 +99,30 @@ def _best(fn, repeat: int) -> tuple[float, object]:
     return best, out
 
 
-def public_call(repeat: int) -> dict[str, float]:
+def _params(integrator: str):
+    """The defaults with ``simulation.integrator``."""
+    return magguide.default_params().with_overrides({"simulation": {"integrator": integrator}})
+
+
+def public_call(repeat: int, integrator: str = "rk3") -> dict[str, float]:
     """``magguide.simulate`` of 1 s of wall impact against the small-angle LSODA script."""
     out: dict[str, float] = {}
+    p = _params(integrator)
     for controller in ("digital", "continuous"):
-        magguide.simulate("wall-impact", controller=controller, duration=1.0)  # warm
+        magguide.simulate("wall-impact", params=p, controller=controller, duration=1.0)  # warm
         total = prep = run = engine = np.inf
         for _ in range(repeat):
             t0 = time.perf_counter()
-            setup = prepare("wall-impact", controller=controller, duration=1.0)
+            setup = prepare("wall-impact", params=p, controller=controller, duration=1.0)
             t1 = time.perf_counter()
             res = run_setup(setup)
             t2 = time.perf_counter()
             total, prep = min(total, t2 - t0), min(prep, t1 - t0)
             run, engine = min(run, t2 - t1), min(engine, res.wall_time)
         t_api, _ = _best(
-            lambda c=controller: magguide.simulate("wall-impact", controller=c, duration=1.0),
+            lambda c=controller: magguide.simulate(
+                "wall-impact", params=p, controller=c, duration=1.0
+            ),
             repeat,
         )
         out.update(
@@ -155,10 +166,11 @@ def continuous_vs_solve_ivp(repeat: int) -> dict[str, float]:
 
 
 def engine_vs_real_time(
-    repeat: int, controller: str = "digital", duration: float = 2.0
+    repeat: int, controller: str = "digital", duration: float = 2.0, integrator: str = "rk3"
 ) -> dict[str, float]:
     """Simulated time per wall (and thread) time of ``Engine.run`` on the wall impact."""
-    setup = prepare("wall-impact", controller=controller, duration=duration)
+    p = _params(integrator)
+    setup = prepare("wall-impact", params=p, controller=controller, duration=duration)
     engine, grid = setup.engine, setup.grid
     engine.run(grid)
     wall = cpu = np.inf
@@ -204,27 +216,33 @@ def main(argv: list[str] | None = None) -> int:
             f"first call continuous {c['cached_first_call_continuous']:.2f} s, "
             f"digital {c['cached_first_call_digital']:.2f} s"
         )
-    p = public_call(args.repeat)
-    print(
-        f"small-angle numpy + LSODA script (benchmarks/small_angle_lsoda.py), 1 s wall impact: "
-        f"{p['lsoda'] * 1e3:.1f} ms"
-    )
-    for c in ("digital", "continuous"):
-        call = p[f"{c}_call"]
+    for integrator in ("rk3", "heun"):
+        p = public_call(args.repeat, integrator)
+        mark = "" if integrator == "rk3" else ", heun"
         print(
-            f"public call magguide.simulate('wall-impact', controller={c!r}, duration=1.0): "
-            f"{call * 1e3:.2f} ms -> {1.0 / call:.0f}x real time, {p['lsoda'] / call:.1f}x "
-            f"faster than the LSODA script; prepare {p[f'{c}_prepare'] * 1e3:.2f} ms, run "
-            f"{p[f'{c}_run'] * 1e3:.2f} ms (of it the engine {p[f'{c}_engine'] * 1e3:.2f} ms)"
+            f"small-angle numpy + LSODA script (benchmarks/small_angle_lsoda.py), 1 s wall "
+            f"impact: {p['lsoda'] * 1e3:.1f} ms"
         )
-    for c in ("digital", "continuous"):
-        d = engine_vs_real_time(args.repeat, c)
-        print(
-            f"engine, {c} controller ({d['sample_rate'] / 1e3:g} kHz samples), {d['simulated']:g} s "
-            f"({d['steps']} steps): wall {d['wall'] * 1e3:.2f} ms -> {d['real_time_factor']:.0f}x "
-            f"real time, {d['ns_per_step']:.0f} ns/step (thread time: {d['real_time_factor_cpu']:.0f}x, "
-            f"{d['ns_per_step_cpu']:.0f} ns/step), one core"
-        )
+        for c in ("digital", "continuous"):
+            call = p[f"{c}_call"]
+            print(
+                f"public call magguide.simulate('wall-impact', controller={c!r}, duration=1.0"
+                f"{mark}): {call * 1e3:.2f} ms -> {1.0 / call:.0f}x real time, "
+                f"{p['lsoda'] / call:.1f}x faster than the LSODA script; prepare "
+                f"{p[f'{c}_prepare'] * 1e3:.2f} ms, run {p[f'{c}_run'] * 1e3:.2f} ms (of it the "
+                f"engine {p[f'{c}_engine'] * 1e3:.2f} ms)"
+            )
+    for integrator in ("rk3", "heun"):
+        mark = "" if integrator == "rk3" else ", heun"
+        for c in ("digital", "continuous"):
+            d = engine_vs_real_time(args.repeat, c, integrator=integrator)
+            print(
+                f"engine, {c} controller{mark} ({d['sample_rate'] / 1e3:g} kHz samples), "
+                f"{d['simulated']:g} s ({d['steps']} steps): wall {d['wall'] * 1e3:.2f} ms -> "
+                f"{d['real_time_factor']:.0f}x real time, {d['ns_per_step']:.0f} ns/step "
+                f"(thread time: {d['real_time_factor_cpu']:.0f}x, {d['ns_per_step_cpu']:.0f} "
+                f"ns/step), one core"
+            )
     r = continuous_vs_solve_ivp(args.repeat)
     print(
         f"continuous controller, {r['simulated']:g} s simulated: engine {r['engine'] * 1e3:.1f} ms, "

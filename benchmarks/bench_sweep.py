@@ -12,9 +12,14 @@ Then, on the first ``--compare`` cases, the metrics of the equilibrium start aga
 former 1 s of simulated settling (``settle = 1``; how much those numbers were off) and
 against 20 s of it (the reference: the slowest mode of a loaded car has decayed by e^-78).
 
+With ``--integrator heun`` the cases run with Heun's second-order step
+(``simulation.integrator``, one right-hand side less a step), and the comparison is of its
+metrics against the default third-order step's, on the same first ``--compare`` cases.
+
 Usage::
 
     python benchmarks/bench_sweep.py [--cases N] [--workers 1,2] [--spec FILE] [--compare N]
+                                     [--integrator rk3|heun]
 
 The machine's load average is printed before and after: other processes on the same
 cores slow the parallel run more than the serial one, so measure on a quiet machine.
@@ -75,10 +80,18 @@ def kernel_clock():
             setattr(engine, name, kernel)
 
 
-def run(spec_path: Path, cases: int, workers: int) -> dict[str, float]:
+def _spec(spec_path: Path, cases: int, integrator: str = "rk3"):
+    """The spec with ``cases`` cases and ``simulation.integrator`` in its base."""
+    spec = load_sweep(spec_path)
+    base = {k: dict(v) for k, v in spec.base.items()}
+    base.setdefault("simulation", {})["integrator"] = integrator
+    return spec.with_changes(cases=cases, base=base)
+
+
+def run(spec_path: Path, cases: int, workers: int, integrator: str = "rk3") -> dict[str, float]:
     """Time one sweep of ``cases`` cases on ``workers`` workers; return its numbers (serial:
     also the engine kernels' share of the CPU time)."""
-    spec = load_sweep(spec_path).with_changes(cases=cases)
+    spec = _spec(spec_path, cases, integrator)
     with tempfile.TemporaryDirectory() as tmp, kernel_clock() as kernel:
         t0 = time.perf_counter()
         c0 = time.process_time()
@@ -102,6 +115,26 @@ COMPARED = (
     "x.peak", "beta.peak", "gamma.peak", "phi.peak", "x.settling_time", "phi.settling_time",
     "min_gap", "max_current", "max_voltage", "coil_energy",
 )  # fmt: skip
+
+
+def integrator_differences(spec_path: Path, cases: int) -> dict[str, tuple[float, float]]:
+    """Largest and median relative difference of the metrics with Heun's step against the
+    default third-order step, over the first ``cases`` cases (both from the equilibrium)."""
+    spec = _spec(spec_path, cases)
+    values = case_values(spec, list(range(cases)))
+    runs = {}
+    for integrator in ("rk3", "heun"):
+        ev = build_evaluator(_spec(spec_path, cases, integrator))
+        runs[integrator] = [ev(Case(i, {k: float(values[k][i]) for k in spec.keys})) for i in
+                            range(cases)]  # fmt: skip
+    out = {}
+    for metric in COMPARED:
+        ref = np.array([r[metric] for r in runs["rk3"]], dtype=float)
+        got = np.array([r[metric] for r in runs["heun"]], dtype=float)
+        finite = np.isfinite(ref) & np.isfinite(got)
+        rel = np.abs(got[finite] - ref[finite]) / np.maximum(np.abs(ref[finite]), 1e-300)
+        out[metric] = (float(rel.max()), float(np.median(rel)))
+    return out
 
 
 def settling_differences(spec_path: Path, cases: int) -> dict[str, dict[str, float]]:
@@ -146,13 +179,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     parser.add_argument("--spec", type=Path, default=SPEC)
     parser.add_argument("--compare", type=int, default=200, help="cases compared (0: none)")
+    parser.add_argument("--integrator", choices=("rk3", "heun"), default="rk3")
     args = parser.parse_args(argv)
     counts = [int(w) for w in args.workers.split(",")]
-    print(f"sweep benchmark: {args.spec.name}, {args.cases} cases, cores {os.cpu_count()}")
+    print(
+        f"sweep benchmark: {args.spec.name}, {args.cases} cases, cores {os.cpu_count()}, "
+        f"integrator {args.integrator}"
+    )
     print(f"load average before: {load_average()}")
     rows = []
     for w in counts:
-        r = run(args.spec, args.cases, w)
+        r = run(args.spec, args.cases, w, args.integrator)
         rows.append(r)
         print(
             f"  workers {w}: {r['wall']:7.1f} s  {r['cases'] / r['wall']:7.1f} cases/s  "
@@ -179,7 +216,14 @@ def main(argv: list[str] | None = None) -> int:
         if r["workers"] == 2:
             verdict = "under" if r["wall"] <= 30 else "NOT under"
             print(f"{r['cases']} cases on 2 workers: {r['wall']:.1f} s ({verdict} 30 s)")
-    if args.compare:
+    if args.compare and args.integrator == "heun":
+        d = integrator_differences(args.spec, args.compare)
+        cells = ", ".join(f"{m} {a:.2g}/{b:.2g}" for m, (a, b) in d.items())
+        print(
+            f"metrics with heun against rk3, the first {args.compare} cases (relative "
+            f"difference, largest / median): {cells}"
+        )
+    elif args.compare:
         d = settling_differences(args.spec, args.compare)
         n = d.pop("_n")
         print(

@@ -88,3 +88,27 @@ def test_reference_holds_and_releases_the_offset_limit_as_the_engine(params):
     assert err < 1e-8  # measured 1.7e-10 m
     loose = simulate_reference(setup, rtol=1e-9)
     assert np.abs(loose.gaps - ref.gaps).max() < 1e-10
+
+
+def _with_integrator(integrator: str, step: float = 1e-4):
+    from magguide import default_params
+
+    sim = {"integrator": integrator, "step": step}
+    return default_params().with_overrides({"simulation": sim})
+
+
+@pytest.mark.parametrize(("controller", "duration"), [("digital", 0.12), ("continuous", 0.3)])
+def test_heun_is_second_order_and_within_its_documented_error(controller, duration):
+    # simulation.integrator = "heun": one right-hand side less a step; measured on the 1 s
+    # wall impact 1.2e-8 m (digital and continuous) against 7.7e-11 and 3.6e-11 m of RK3
+    errs = {}
+    for integrator, step in [("rk3", 1e-4), ("heun", 1e-4), ("heun", 5e-5)]:
+        p = _with_integrator(integrator, step)
+        setup = prepare("wall-impact", params=p, controller=controller, duration=duration)
+        assert setup.grid.stages == (3 if integrator == "rk3" else 2)
+        res, _, errs[integrator, step] = _compare(setup, rtol=1e-10)
+        assert np.abs(res.gap_deviation).max() > 1e-4
+    assert errs["rk3", 1e-4] < 1e-9
+    assert 1e-9 < errs["heun", 1e-4] < 2e-8  # the documented bound (parameter description)
+    # halving the step divides a second-order method's error by about four
+    assert 3.0 < errs["heun", 1e-4] / errs["heun", 5e-5] < 5.5

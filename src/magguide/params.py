@@ -524,6 +524,12 @@ class SimulationParams(_Section):
         le=1e6,
         description="rate of the simulation's output samples [Hz], in [1e-3, 1e6]",
     )
+    integrator: Literal["rk3", "heun"] = Field(
+        "rk3",
+        description="fixed-step method: 'rk3' (Kutta's third order, three right-hand sides a "
+        "step; within 1e-10 m of a tight solve_ivp in the gaps) or 'heun' (second order, "
+        "two: about 25 % faster, within 2e-8 m) [-]",
+    )
 
 
 class TravelParams(_Section):

@@ -654,7 +654,7 @@ def simulate_travel(
     sim = p.simulation
     row_dt = StepGrid.row_interval(T, sim.step, sim.output_rate)
     settle = round(settle / row_dt) * row_dt
-    grid = StepGrid.build(T, sim.step, sim.output_rate, settle + prof.duration)
+    grid = StepGrid.build(T, sim.step, sim.output_rate, settle + prof.duration, sim.integrator)
     static = np.zeros(6)
     for load in loads:
         static += load_weight_force(load)
@@ -748,7 +748,7 @@ def check_travel_memory(
             f"comfort metrics need output samples at {WD_MIN_RATE:g} Hz or more (the W_d "
             f"filter), allowed [{WD_MIN_RATE:g}, 1e6] Hz"
         )
-    grid = StepGrid.build(T, sim.step, sim.output_rate, settle + prof.duration)
+    grid = StepGrid.build(T, sim.step, sim.output_rate, settle + prof.duration, sim.integrator)
     width = OutputLayout(topo.n_actuators, topo.n_pairs).width
     check_run_memory(
         grid.n_rows,

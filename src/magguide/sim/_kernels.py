@@ -727,12 +727,16 @@ def _write_row(out, r, X, wm, iacc, Upair):
 
 
 @njit(**_INLINE)
-def _stage_state(X, Xs, K, kr, h):
-    """The state of Runge–Kutta stage kr: X itself, then ``X + h/2·K0``, ``X + h·(2K1 − K0)``."""
+def _stage_state(X, Xs, K, kr, h, heun):
+    """The state of Runge–Kutta stage kr: X itself, then ``X + h/2·K0``, ``X + h·(2K1 − K0)``
+    (Kutta's third order); with ``heun`` X itself, then ``X + h·K0``."""
     if kr == 0:
         return X
     nx = X.shape[0]
-    if kr == 1:
+    if heun:
+        for m in range(nx):
+            Xs[m] = X[m] + h * K[0, m]
+    elif kr == 1:
         for m in range(nx):
             Xs[m] = X[m] + 0.5 * h * K[0, m]
     else:
@@ -742,20 +746,30 @@ def _stage_state(X, Xs, K, kr, h):
 
 
 @njit(**_INLINE)
-def _combine(X, K, h):
+def _combine(X, K, h, heun):
     """Kutta's third-order Runge–Kutta step from the stage derivatives: X ← X(t + h).
 
     ``X + h/6·(K0 + 4K1 + K2)`` with stages at the step's start, midpoint and end (the
     inputs' stage times; :func:`_stage_state`). Against the classical RK4 (one more
     right-hand side, ~140 ns per 100 µs step; the digital wall impact 904 → 755 ns per step)
     the gaps differ by < 4e-11 m on the wall impact and the eccentric load, continuous and
-    digital. Returns whether the new state is finite.
+    digital. With ``heun``, Heun's second-order step ``X + h/2·(K0 + K1)`` (stages at the
+    start and the end): one right-hand side less, the digital wall impact 496 → 368 ns per
+    step and the continuous one 691 → 470 (best of 60 interleaved calls), with gaps within
+    1.2e-8 m of the tight reference instead of 7.7e-11 m. Returns whether the new state is
+    finite.
     """
     total = 0.0
-    for m in range(X.shape[0]):
-        xn = X[m] + (h / 6.0) * (K[0, m] + 4.0 * K[1, m] + K[2, m])
-        total += xn
-        X[m] = xn
+    if heun:
+        for m in range(X.shape[0]):
+            xn = X[m] + (0.5 * h) * (K[0, m] + K[1, m])
+            total += xn
+            X[m] = xn
+    else:
+        for m in range(X.shape[0]):
+            xn = X[m] + (h / 6.0) * (K[0, m] + 4.0 * K[1, m] + K[2, m])
+            total += xn
+            X[m] = xn
     return math.isfinite(total)  # a NaN or inf anywhere makes the sum non-finite
 
 
@@ -766,7 +780,8 @@ def _chunk(continuous, model, state, work, inputs, out):
     ``model``, ``state``, ``work``, ``inputs``: :class:`~magguide.sim.layout.KernelModel`,
     :class:`~magguide.sim.layout.KernelState`, :class:`~magguide.sim.layout.KernelWork`,
     :class:`~magguide.sim.layout.ChunkInputs`; ``inputs.grid`` (int64): k0, n_steps, final,
-    n_sub, n_out, continuous, ixc, nxc, iacc, sample0; the step h is
+    n_sub, n_out, continuous, ixc, nxc, iacc, sample0, stages (3 Kutta's RK3, 2 Heun's
+    method, whose second stage takes the inputs of the step's end); the step h is
     ``model.consts[_C_STEP]``. ``continuous`` is a compile-time constant (two kernels,
     :func:`run_chunk_continuous` and :func:`run_chunk_digital`, so that the dead controller
     path costs nothing). Returns the number of steps taken; ``state.istate`` carries the
@@ -791,6 +806,8 @@ def _chunk(continuous, model, state, work, inputs, out):
     nxc = grid[7]
     iacc = grid[8]
     sample0 = grid[9]
+    heun = grid[10] == 2
+    n_stages = 2 if heun else 3
     h = c[_C_STEP]
     umax = c[_C_UMAX]
     backup = c[_C_BACKUP]
@@ -812,9 +829,9 @@ def _chunk(continuous, model, state, work, inputs, out):
         seg = _join_loads(X, seg, k, seg_start, body, qd_tmp)
         istate[_I_SEG] = seg
         last = it >= n_steps  # only the outputs at the end (the left limit of its inputs)
-        for kr in range(1 if last else 3):
-            S = _stage_state(X, Xs, K, kr, h)
-            stage = 2 if last else kr
+        for kr in range(1 if last else n_stages):
+            S = _stage_state(X, Xs, K, kr, h, heun)
+            stage = 2 if last or (heun and kr == 1) else kr
             if stage == 0:
                 t = k * h + _EDGE * h
             elif stage == 1:
@@ -854,7 +871,7 @@ def _chunk(continuous, model, state, work, inputs, out):
                     _write_row(out, out_idx, X, wm, iacc, Upair)
         if last or istate[_I_STATUS] != STATUS_OK:
             break
-        finite = _combine(X, K, h)
+        finite = _combine(X, K, h, heun)
         if limited:  # state limits: back onto them
             for m in range(nxc):
                 X[ixc + m] = min(max(X[ixc + m], -ctl[m, lc]), ctl[m, lc])

@@ -208,7 +208,7 @@ class Engine:
         """The true (noise-free) measurement vector y the digital controller samples at
         state X and time t [s] (for checks)."""
         inputs = self._stage_inputs(
-            np.full((1, 3), float(t)), np.zeros(10, dtype=np.int64),
+            np.full((1, 3), float(t)), np.zeros(11, dtype=np.int64),
             np.zeros((1, self.n_measurements)), False, self._sample_inputs(np.array([float(t)])),
         )  # fmt: skip
         return measure_once(
@@ -237,7 +237,7 @@ class Engine:
         U = np.zeros(p.n_pairs) if pair_voltages is None else np.asarray(pair_voltages, float)
         dX, _, _ = rhs_once(
             self.continuous, self.kernel_model(), np.ascontiguousarray(X, dtype=float),
-            self._stage_inputs(ts, np.zeros(10, dtype=np.int64),
+            self._stage_inputs(ts, np.zeros(11, dtype=np.int64),
                                np.zeros((1, self.n_measurements)), False, np.zeros((1, 1))),
             U, segment, float(t),
         )  # fmt: skip
@@ -361,7 +361,7 @@ class Engine:
         ixc = 12 + self.plant.n_magnets
         gridv = np.array(
             [k0, n, int(final), grid.substeps, grid.output_every, int(self.continuous), ixc,
-             nxc, ixc + nxc, sample0],
+             nxc, ixc + nxc, sample0, grid.stages],
             dtype=np.int64,
         )  # fmt: skip
         return self._stage_inputs(ts, gridv, noise, noisy, sin)

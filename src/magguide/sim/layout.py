@@ -109,7 +109,7 @@ class ChunkInputs(NamedTuple):
     """The inputs of the steps of one chunk."""
 
     grid: np.ndarray  # int64: k0, n_steps, final, n_sub, n_out, continuous, ixc, nxc, iacc,
-    #                   sample0
+    #                   sample0, stages (StepGrid.stages)
     qext: np.ndarray  # (n, 3, 6) generalised external force at the stages (0 rows: none)
     d_in: np.ndarray  # (n, 3, nm) rail offsets at the stages (0 rows: none)
     dd_in: np.ndarray  # their rates
@@ -132,26 +132,38 @@ class StepGrid:
         Steps per output row.
     n_steps : int
         Number of steps (a multiple of ``output_every``).
+    stages : int
+        Right-hand sides per step: 3, Kutta's third-order Runge–Kutta (stages at the step's
+        start, midpoint and end), or 2, Heun's second-order method (start and end).
     """
 
     step: float
     substeps: int
     output_every: int
     n_steps: int
+    stages: int = 3
 
     @classmethod
     def build(
-        cls, sample_time: float, max_step: float, output_rate: float, duration: float
+        cls,
+        sample_time: float,
+        max_step: float,
+        output_rate: float,
+        duration: float,
+        integrator: str = "rk3",
     ) -> StepGrid:
-        """Grid for a run of ``duration`` s: n_sub = ⌈T/max_step⌉, outputs near output_rate.
+        """Grid for a run of ``duration`` s: n_sub = ⌈T/max_step⌉, outputs near output_rate;
+        ``integrator`` ``"rk3"`` or ``"heun"`` (``simulation.integrator``).
 
         The duration is rounded up to a whole number of output intervals.
         """
         if not duration > 0:
             raise SimulationError(f"duration = {duration!r}: must be > 0 s")
+        if integrator not in INTEGRATOR_STAGES:
+            raise SimulationError(f"integrator = {integrator!r}: must be 'rk3' or 'heun'")
         h, n_sub, every = cls._steps(sample_time, max_step, output_rate)
         n_out = math.ceil(duration / (every * h) - 1e-9)
-        return cls(h, n_sub, every, n_out * every)
+        return cls(h, n_sub, every, n_out * every, INTEGRATOR_STAGES[integrator])
 
     @staticmethod
     def _steps(sample_time: float, max_step: float, output_rate: float) -> tuple[float, int, int]:
@@ -201,6 +213,10 @@ def stage_times(k0: int, n: int, h: float) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # output layout
 # ---------------------------------------------------------------------------------------------
+
+
+INTEGRATOR_STAGES = {"rk3": 3, "heun": 2}
+"""Right-hand sides per step of each ``simulation.integrator``."""
 
 
 @dataclass(frozen=True)

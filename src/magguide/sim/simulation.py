@@ -171,7 +171,8 @@ def _prepare(
     fb, label = resolve_feedback(controller, p, topo)
     comfort = getattr(fb, "method", None) == "comfort"
     sample_time = fb.sample_time if comfort or fb.digital else 1.0 / p.controller.sample_rate
-    grid = StepGrid.build(sample_time, p.simulation.step, p.simulation.output_rate, sc.duration)
+    sim = p.simulation
+    grid = StepGrid.build(sample_time, sim.step, sim.output_rate, sc.duration, sim.integrator)
     snapped = sc.snapped(grid.step)  # forces and loads after the end simply never act
     if standing:
         snapped = replace(snapped, loads=standing + snapped.loads)

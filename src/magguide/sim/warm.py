@@ -35,7 +35,7 @@ def _arrays() -> tuple[KernelModel, KernelState, KernelWork, ChunkInputs, np.nda
     model = KernelModel(f2, f2, i2, f1, f2, i1, f2, f2, f2, f2, i1, f2, f2, i1)
     state = KernelState(f1, f1, f1, f1, i1, i1, f2, np.zeros((EVENT_CAPACITY, 4), np.int64))
     work = KernelWork(f2, f1, f1, f1, f2, f1, f1)
-    grid = np.zeros(10, dtype=np.int64)
+    grid = np.zeros(11, dtype=np.int64)
     grid[3] = grid[4] = 1  # one step per sample and per output row; no steps, not final
     return model, state, work, ChunkInputs(grid, f3, f3, f3, f2, False, f2), f2
 

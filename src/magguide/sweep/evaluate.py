@@ -502,6 +502,7 @@ def _check_case_size(spec: SweepSpec, scenario, base: Params) -> None:
         base.simulation.step,
         base.simulation.output_rate,
         duration,
+        base.simulation.integrator,
     )
     check_run_memory(
         grid.n_rows,
