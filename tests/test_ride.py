@@ -309,3 +309,16 @@ def test_comparison_figures(comparison, tmp_path):
 def test_comparison_type(comparison):
     assert isinstance(comparison, RideComparison)
     assert comparison.passenger_point == (0.0, 0.0, -1.3)
+
+
+def test_heun_travel_agrees_with_rk3(short_params):
+    # simulation.integrator = "heun" reaches the travel engine (rails and motor forces on the
+    # stage times, realistic sensing with noise): a second-order step, not a different run
+    runs = {}
+    for integrator in ("rk3", "heun"):
+        p = short_params.with_overrides({"simulation": {"integrator": integrator}})
+        runs[integrator] = simulate_travel(p, sensing="realistic")
+    a, b = runs["rk3"].results, runs["heun"].results
+    assert a.gaps.shape == b.gaps.shape and np.abs(a.gap_deviation).max() > 1e-5
+    diff = np.abs(a.gaps - b.gaps).max()
+    assert 0.0 < diff < 3e-8  # measured 6.9e-9 m (the gaps moved by 0.64 mm)
