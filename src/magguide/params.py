@@ -527,8 +527,8 @@ class SimulationParams(_Section):
     integrator: Literal["rk3", "heun"] = Field(
         "rk3",
         description="fixed-step method: 'rk3' (Kutta's third order, three right-hand sides a "
-        "step; within 1e-10 m of a tight solve_ivp in the gaps) or 'heun' (second order, "
-        "two: about 25 % faster, within 2e-8 m) [-]",
+        "step; gaps within 1e-9 m of a tight solve_ivp on the paper's load cases) or 'heun' "
+        "(second order, two: about 25 % faster, within 2e-8 m) [-]",
     )
 
 
