@@ -48,8 +48,10 @@ with step ``h = T/n_sub`` (T the sample period), inputs evaluated at each step's
 (right limit), midpoint and end (left limit), so force and load edges on step boundaries
 are exact. At h = 100 µs it agrees with a tight ``solve_ivp`` of the same equations to
 4e-11 m in the gaps on the wall impact (1e-11 m with the classical RK4, which needs a
-quarter more right-hand sides) and to 0.5 µm through saturation and touchdown. Outputs are
-decimated; events (touchdown, saturation) and extremes are tracked at every step.
+quarter more right-hand sides) and to 0.5 µm through saturation and touchdown. With
+``simulation.integrator = "heun"`` (:attr:`~magguide.sim.layout.StepGrid.stages` 2) it takes
+Heun's second-order step instead, stages at the start and the end: a quarter less time a
+step, 1.2e-8 m in the gaps on the wall impact. Outputs are decimated; events (touchdown, saturation) and extremes are tracked at every step.
 Divergence (a gap ≤ 0 or a non-finite state) stops the run with a status instead of
 writing NaN.
 """
