@@ -7,6 +7,7 @@ Inputs are plain arrays and :class:`~magguide.ride.comfort.ComfortMetrics`, so a
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -99,7 +100,7 @@ def plot_acceleration_spectra(traces: Traces, segment_seconds: float = 4.0) -> F
     segment_seconds : float
         Welch segment length [s]; sets the frequency resolution.
     """
-    fig = Figure(figsize=(9, 5.5))
+    fig = Figure(figsize=(9, 6.5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
     top = np.zeros(2)
     for label, (t, a) in traces.items():
@@ -117,15 +118,25 @@ def plot_acceleration_spectra(traces: Traces, segment_seconds: float = 4.0) -> F
         ax.grid(True, which="both", alpha=0.3)
         ax.set_xlim(0.1, 200.0)
     axes[-1].set_xlabel("frequency [Hz]")
-    axes[0].legend(fontsize=8)
-    axes[0].set_title("Spectra of the weighted accelerations (Welch)")
+    # below the axes, as in plot_weighted_accelerations: inside, it hid the low spectra
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", fontsize=7)
+    fig.suptitle(f"Spectra (Welch) of the ISO 2631-1 {WD}-weighted car accelerations")
     return fig
+
+
+CASE_LABEL_WIDTH = 32
+"""Case names longer than this many characters are wrapped onto several lines in the bar
+chart's case axis [characters]."""
 
 
 def plot_comfort_comparison(
     metrics: Mapping[str, ComfortMetrics], window: str = "constant_speed"
 ) -> Figure:
     """Bar chart of A95 and max peak-to-peak [mg], x and y, one group per entry.
+
+    Horizontal bars, one row per entry (the first at the top), so that the case names read
+    horizontally (wrapped when long) at any number of cases; x and y side by side on one
+    scale.
 
     Parameters
     ----------
@@ -135,10 +146,14 @@ def plot_comfort_comparison(
         Which window to show; entries without a constant-speed phase use the whole run.
     """
     labels = list(metrics)
-    fig = Figure(figsize=(max(6.0, 1.6 * len(labels) + 3), 5.0))
-    axes = fig.subplots(1, 2, sharey=True)
+    wrapped = [textwrap.fill(lab, CASE_LABEL_WIDTH) for lab in labels]
+    lines = max((w.count("\n") + 1 for w in wrapped), default=1)
+    height = max(3.5, len(labels) * (0.22 + 0.16 * lines) + 1.6)
+    fig = Figure(figsize=(9.5, height), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True, sharey=True)
     width = 0.38
     pos = np.arange(len(labels))
+    shown = window.replace("_", " ")
     for k, ax in enumerate(axes):
         a95, p2p = [], []
         for lab in labels:
@@ -148,16 +163,21 @@ def plot_comfort_comparison(
             axis = w.x if k == 0 else w.y
             a95.append(axis.a95_mg)
             p2p.append(axis.max_peak_to_peak_mg)
-        b1 = ax.bar(pos - width / 2, a95, width, label="A95")
-        b2 = ax.bar(pos + width / 2, p2p, width, label="max peak-to-peak")
-        ax.bar_label(b1, fmt="%.1f", fontsize=7)
-        ax.bar_label(b2, fmt="%.1f", fontsize=7)
-        ax.set_xticks(pos, labels, rotation=20, ha="right", fontsize=8)
-        ax.set_title(f"{_AXES[k]} ({window.replace('_', ' ')})")
-        ax.grid(True, axis="y", alpha=0.3)
-        ax.margins(y=0.12)
-    axes[0].set_ylabel("weighted acceleration [mg]")
-    axes[0].legend(fontsize=8)
+        b1 = ax.barh(pos - width / 2, a95, width, label="A95")
+        b2 = ax.barh(pos + width / 2, p2p, width, label="max peak-to-peak")
+        ax.bar_label(b1, fmt="%.1f", fontsize=7, padding=2)
+        ax.bar_label(b2, fmt="%.1f", fontsize=7, padding=2)
+        ax.set_title(f"{_AXES[k]} ({shown})", fontsize=10)
+        ax.set_xlabel(f"{WD}-weighted acceleration [mg]")
+        ax.grid(True, axis="x", alpha=0.3)
+        ax.margins(x=0.14)
+    axes[0].set_yticks(pos, wrapped, fontsize=8)
+    axes[0].invert_yaxis()  # the first case at the top, as in the tables
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=2,
+               fontsize=8)  # fmt: skip
+    fig.suptitle(
+        f"Ride comfort per case: ISO 2631-1 A95 and maximum peak-to-peak, {shown}", fontsize=11
+    )
     return fig
 
 
@@ -178,7 +198,7 @@ def plot_tradeoff(data: Mapping, nominal_gap: float) -> Figure:
     """
     pts = list(data["points"])
     roller = data["roller"]
-    fig = Figure(figsize=(11, 5.2))
+    fig = Figure(figsize=(11, 5.2), layout="constrained")
     axes = fig.subplots(1, 2, sharey=True)
     series = (
         ("a95_x_mg", "A95 x", "C0", "o"),
@@ -198,11 +218,15 @@ def plot_tradeoff(data: Mapping, nominal_gap: float) -> Figure:
             fill = color if marker == "o" else "none"
             ax.plot(xs, ys, marker=marker, color=color, mfc=fill, lw=0.8, label=label)
             for x, y, p in zip(xs, ys, pts, strict=True):
-                if key == "a95_x_mg":
-                    ax.annotate(f"w={p['weight']:g}", (x, y), textcoords="offset points",
-                                xytext=(4, 4), fontsize=7)  # fmt: skip
                 if default is not None and p["weight"] == default:
                     ax.plot([x], [y], marker="o", ms=13, mfc="none", mec="k", lw=0)
+        # the weights, upright above each point's highest value: neighbouring points can
+        # lie closer than a label is wide (beside the points they overlapped each other)
+        highest = np.max([[p[key] for key, *_ in series] for p in pts], axis=1)
+        for x, y, p in zip(xs, highest, pts, strict=True):
+            ax.annotate(f"w={p['weight']:g}", (x, y), textcoords="offset points",
+                        xytext=(0, 9), rotation=90, ha="center", va="bottom",
+                        fontsize=7)  # fmt: skip
         for key, _, color, marker in series:
             ls = "--" if marker == "o" else "-."
             ax.axhline(roller[key], color=color, ls=ls, lw=0.6, alpha=0.6)
@@ -210,7 +234,7 @@ def plot_tradeoff(data: Mapping, nominal_gap: float) -> Figure:
         ax.set_xlabel(xlabel)
         ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].set_ylabel("ISO 2631-1 Wd-weighted acceleration [mg]")
+    axes[0].set_ylabel(f"ISO 2631-1 {WD}-weighted acceleration [mg]")
     axes[0].legend(fontsize=8, loc="upper right")
     run = data["run"]
     fig.suptitle(
