@@ -80,6 +80,20 @@ def test_names_units_limits_and_peak_magnitude(results):
     assert np.sum([p.get_height() for p in axes[2].patches]) == 12
 
 
+def test_histograms_count_whole_cases_and_keep_notes_off_the_bars(results):
+    """The count axis had ticks at 2.5 cases, and the limit's note at the top right covered
+    the tallest bar (min_gap of a 40-case Monte Carlo)."""
+    fig = plot_histograms(results)
+    fig.canvas.draw()
+    for ax in (ax for ax in fig.axes if ax.get_visible()):
+        ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]
+        assert ticks and all(float(t).is_integer() for t in ticks), ax.get_xlabel()
+        bars = [p.get_window_extent() for p in ax.patches]
+        for text in ax.texts:
+            box = text.get_window_extent()
+            assert not any(box.overlaps(b) for b in bars), (ax.get_xlabel(), text.get_text())
+
+
 def test_cli_metrics_option(results, tmp_path, capsys):
     folder = tmp_path / "figs"
     args = ["sweep-report", str(results.directory), "--figures", str(folder)]

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from ..sweep.report import SweepResults, failure_kind
 
@@ -143,6 +144,11 @@ def metric_limits(params) -> dict[str, tuple[float, tuple[str, ...], str]]:
     }  # fmt: skip
 
 
+HEADROOM = 1.25
+"""A histogram's count axis reaches this factor above its tallest bar, so that the note of
+its limit (drawn at the top) stays clear of the bars [-]."""
+
+
 def plot_histograms(
     results: SweepResults, metrics: Sequence[str] | None = None, params=None
 ) -> Figure:
@@ -189,22 +195,25 @@ def plot_histograms(
     n = max(1, len(chosen))
     cols = min(3, n)
     rows = math.ceil(n / cols)
-    fig = Figure(figsize=(4.3 * cols, 3.2 * rows + 0.4), layout="constrained")
+    fig = Figure(figsize=(3.6 * cols, 2.9 * rows + 0.4), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax, name in zip(axes.flat, chosen, strict=False):
         v, unit = _scaled(results, name)
         v = v[np.isfinite(v)]
         if by_magnitude(name):
             v = np.abs(v)
-        ax.hist(v, bins=min(50, max(5, int(np.sqrt(v.size)))), color="C0")
+        counts, _, _ = ax.hist(v, bins=min(50, max(5, int(np.sqrt(v.size)))), color="C0")
         ax.ticklabel_format(axis="x", useOffset=False)
+        # whole cases on the count axis, and room above the bars for the limit's note
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_ylim(0, HEADROOM * max(1.0, float(np.max(counts, initial=0.0))))
         shown = shown_name(name)
         ax.set_xlabel(f"{shown} [{unit}]" if unit else shown)
         ax.set_ylabel("cases")
         meaning = described.get(name, "")
         if by_magnitude(name):
             meaning = meaning.replace("signed peak", "magnitude of the peak")
-        ax.set_title(meaning, fontsize=8)
+        ax.set_title(meaning, fontsize=9)
         _mark_limit(ax, results, name, limits)
     for ax in list(axes.flat)[len(chosen) :]:
         ax.set_visible(False)
