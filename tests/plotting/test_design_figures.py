@@ -8,7 +8,13 @@ import pytest
 from magguide.cli import main
 from magguide.control.analysis import frequency_response, nyquist_check
 from magguide.control.design import design_controller
-from magguide.plotting.design import plot_bode, plot_nyquist, plot_poles, plot_sensitivity
+from magguide.plotting.design import (
+    _compress_radius,
+    plot_bode,
+    plot_nyquist,
+    plot_poles,
+    plot_sensitivity,
+)
 
 
 @pytest.fixture(scope="module", params=[None, 10e3], ids=["continuous", "digital"])
@@ -98,3 +104,47 @@ def test_cli_writes_the_new_figures(tmp_path, capsys, kind):
     out = tmp_path / f"{kind}.png"
     assert main(["plot", kind, "--sample-rate", "10000", "-o", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
+
+
+def test_nyquist_ticks_read_true_values_and_the_legend_covers_no_curve(design):
+    """Beyond |L| = 2 the drawn radius is compressed: the default ticks (2.5, 5.0, 7.5)
+    were compressed radii read as values of L (7.4 stood for |L| = 30); and the legend in
+    the x panel lay on the curves of an LQR design."""
+    fig = plot_nyquist(design)
+    for ax in fig.axes:
+        for ticks, labels in ((ax.get_xticks(), ax.get_xticklabels()),
+                              (ax.get_yticks(), ax.get_yticklabels())):  # fmt: skip
+            values = [float(t.get_text().replace("−", "-")) for t in labels]
+            assert {30.0, 10.0, 0.0, -30.0} <= set(values)
+            drawn = [np.sign(v) * _compress_radius(abs(v)) for v in values]
+            assert np.allclose(ticks, drawn)
+        assert ax.get_legend() is None
+    assert _compress_radius(30.0) == pytest.approx(fig.axes[0].get_xlim()[1])
+    (legend,) = fig.legends
+    assert "ω > 0" in legend.get_texts()[0].get_text()
+
+
+@pytest.mark.parametrize("method", ["paper", "lqr"])
+@pytest.mark.parametrize("rate", [None, 10e3], ids=["continuous", "digital"])
+def test_bode_inset_covers_no_curve_and_its_title_no_line(method, rate):
+    """The inset's title sat on the 0 dB line of the paper design's magnitude plot."""
+    fig = plot_bode(design_controller(method=method, sample_rate=rate))
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    (inset,) = ax.child_axes
+    box, title = inset.get_window_extent(), inset.title.get_window_extent()
+    zero = ax.transData.transform([(1.0, 0.0)])[0, 1]
+    assert not title.y0 - 2 <= zero <= title.y1 + 2
+    for line in ax.lines:
+        if len(line.get_xdata()) <= 2:
+            continue  # the crossover dots, the 0 dB line
+        xy = ax.transData.transform(line.get_xydata())
+        for b in (box, title):
+            inside = (xy[:, 0] > b.x0) & (xy[:, 0] < b.x1) & (xy[:, 1] > b.y0) & (xy[:, 1] < b.y1)
+            assert not inside.any(), line.get_label()
+
+
+def test_sensitivity_legend_has_no_negative_zero(design):
+    fig = plot_sensitivity(design)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels and not any("-0.00 dB" in t or "−0.00 dB" in t for t in labels)

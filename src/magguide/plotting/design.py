@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from ..control.analysis import frequency_response
 from ..control.design import Design
@@ -154,7 +155,7 @@ def plot_bode(design: Design, n_points: int = 600) -> Figure:
     w = _frequencies(design, n_points)
     crossovers = [cd.margins.gain_crossover for cd in design.coordinates]
     crossovers = [c for c in crossovers if np.isfinite(c)]
-    inset = ax_mag.inset_axes((0.07, 0.13, 0.34, 0.4)) if crossovers else None
+    drawn = []  # (ω, |L| [dB], style, crossover) of each loop, for the inset
     for cd in design.coordinates:
         color, style = STYLES[cd.coordinate]
         L = frequency_response(cd.loop_transfer, w)
@@ -170,16 +171,18 @@ def plot_bode(design: Design, n_points: int = 600) -> Figure:
         kw = {"color": color, "ls": style, "lw": 1.6}
         ax_mag.semilogx(w, db, label=label, **kw)
         ax_ph.semilogx(w, phase, **kw)
-        if inset is not None:
-            inset.semilogx(w, db, **kw)
+        drawn.append((w, db, kw, m.gain_crossover))
         if np.isfinite(m.gain_crossover):
             ax_mag.plot([m.gain_crossover], [0.0], "o", color=color, ms=6)
             ax_ph.plot([m.gain_crossover] * 2, [-180.0, ref], color=color, lw=2.5, alpha=0.8)
-            if inset is not None:
-                inset.plot([m.gain_crossover], [0.0], "o", color=color, ms=5)
-    if inset is not None:
-        _zoom_on_crossovers(inset, crossovers)
     ax_mag.axhline(0.0, color="0.3", lw=0.8)
+    if crossovers:
+        inset = ax_mag.inset_axes(_inset_bounds(ax_mag, drawn))
+        for w_, db, kw, crossover in drawn:
+            inset.semilogx(w_, db, **kw)
+            if np.isfinite(crossover):
+                inset.plot([crossover], [0.0], "o", color=kw["color"], ms=5)
+        _zoom_on_crossovers(inset, crossovers)
     ax_ph.axhline(-180.0, color="0.3", lw=0.8, ls="--")
     ax_mag.set_ylabel("|L| [dB]")
     ax_ph.set_ylabel("phase of L [deg]")
@@ -191,6 +194,40 @@ def plot_bode(design: Design, n_points: int = 600) -> Figure:
     ax_mag.legend(fontsize=8, ncols=2, loc="upper right")
     fig.suptitle(f"Loop transfer at the plant input — {_title(design)}")
     return fig
+
+
+INSET_SIZE = (0.34, 0.36)
+"""Width and height of the Bode plot's crossover inset [fraction of the magnitude axes]."""
+
+INSET_PLACES = ((0.07, 0.08), (0.07, 0.16), (0.07, 0.24), (0.36, 0.08), (0.36, 0.16))
+"""Lower-left corners the inset may take [fraction of the magnitude axes], in order of
+preference; :func:`_inset_bounds` takes the first that no curve crosses."""
+
+_INSET_TITLE = 0.09
+_INSET_TICKS = 0.07
+"""Room above the inset for its title and below it for its tick labels [axes fraction]."""
+
+
+def _inset_bounds(ax, drawn) -> tuple[float, float, float, float]:
+    """Where the crossover inset covers no curve, and its title sits on no curve and not
+    on the 0 dB line: the first of :data:`INSET_PLACES` that is clear, else the one
+    crossed by the fewest curve points (with the axes' final limits)."""
+    ax.autoscale_view()
+    to_axes = ax.transData + ax.transAxes.inverted()
+    points = np.vstack([to_axes.transform(np.column_stack([w, db])) for w, db, *_ in drawn])
+    zero = to_axes.transform([(1.0, 0.0)])[0, 1]
+    width, height = INSET_SIZE
+    best, best_cost = None, np.inf
+    for x0, y0 in INSET_PLACES:
+        x_in = (points[:, 0] >= x0) & (points[:, 0] <= x0 + width)
+        y_in = (points[:, 1] >= y0 - _INSET_TICKS) & (points[:, 1] <= y0 + height + _INSET_TITLE)
+        cost = int(np.sum(x_in & y_in))
+        cost += 1000 * int(y0 + height <= zero <= y0 + height + _INSET_TITLE)
+        if cost < best_cost:
+            best, best_cost = (x0, y0, width, height), cost
+        if cost == 0:
+            break
+    return best
 
 
 def _zoom_on_crossovers(ax, crossovers: list[float]) -> None:
@@ -215,6 +252,20 @@ beyond it (angles kept), so that −1 and the large arcs fit one panel."""
 NYQUIST_MAX = 30.0
 """The Nyquist curves start where |L| falls below this value (towards ω → 0 the
 integrator's pole sends them to infinity) [-]."""
+
+
+NYQUIST_TICKS = (-30.0, -10.0, -5.0, -2.0, 0.0, 2.0, 5.0, 10.0, 30.0)
+"""Tick values of the Nyquist axes: true values of Re L and Im L on the axes [-]."""
+
+NYQUIST_RINGS = (2.0, 5.0, 10.0)
+"""Circles of constant |L| drawn faintly in the Nyquist plots [-]."""
+
+
+def _compress_radius(r: float) -> float:
+    """The drawn radius of a true |L| = ``r``."""
+    if r <= NYQUIST_RADIUS:
+        return float(r)
+    return float(NYQUIST_RADIUS * (1.0 + np.log(r / NYQUIST_RADIUS)))
 
 
 def _compress(L: np.ndarray) -> np.ndarray:
@@ -291,13 +342,36 @@ def plot_nyquist(design: Design, n_points: int = 2000) -> Figure:
             ),
             fontsize=10,
         )
+        for r in NYQUIST_RINGS:  # circles of true |L|: the compression keeps them round
+            ax.plot(*(_compress_radius(r) * np.array([np.cos(t), np.sin(t)])), color="0.88",
+                    lw=0.6, zorder=0)  # fmt: skip
         ax.set_xlim(-edge, edge)
         ax.set_ylim(-edge, edge)
         ax.set_aspect("equal")
-        ax.grid(True, alpha=0.3)
+        # ticks at the true values of L on the axes: beyond |L| = 2 the plot's own
+        # coordinates are compressed radii and would read as wrong values
+        ticks = [_compress_radius(abs(v)) * np.sign(v) for v in NYQUIST_TICKS]
+        labels = [f"{v:g}".replace("-", "−") for v in NYQUIST_TICKS]
+        ax.set_xticks(ticks, labels, fontsize=8)
+        ax.set_yticks(ticks, labels, fontsize=8)
         ax.set_xlabel("Re L")
         ax.set_ylabel("Im L")
-    axes[0, 0].legend(loc="lower left", fontsize=7, framealpha=0.9)
+    # one legend for all panels, below them (in a panel it covered the curve); in grey,
+    # since each panel has its coordinate's colour
+    handles = [
+        Line2D([], [], color="0.3", lw=1.6, label="ω > 0 (arrow: increasing ω)"),
+        Line2D([], [], color="0.3", lw=1.0, ls="--", label="ω < 0"),
+        Line2D([], [], color="0.6", lw=0.6, ls=":", label="|L| = 1"),
+        Line2D(
+            [],
+            [],
+            color="0.88",
+            lw=0.6,
+            label=f"|L| = {', '.join(f'{r:g}' for r in NYQUIST_RINGS)}",
+        ),  # fmt: skip
+        Line2D([], [], color="tab:red", lw=0.8, ls="--", label="stability margin around −1"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
     fig.suptitle(
         f"Nyquist plots of the loops at the plant input — {_title(design)}\n"
         f"Z = N + P closed-loop poles in the RHP (N: clockwise encirclements of −1); "
@@ -342,9 +416,11 @@ def plot_sensitivity(design: Design, n_points: int = 600) -> Figure:
         db = 20 * np.log10(np.abs(S))
         k = int(np.argmax(db))
         ms = 1.0 / cd.margins.stability_margin
+        ms_db = 20 * np.log10(ms) + 0.0  # + 0.0: no "−0.00 dB"
+        ms_db = 0.0 if abs(ms_db) < 0.005 else ms_db
         ax.semilogx(w, db, color=color, ls=style, lw=1.6,
                     label=f"{_LABELS[cd.coordinate]}: M_s = {ms:.4f} "
-                          f"({20 * np.log10(ms):+.2f} dB) at {w[k]:.3g} rad/s")  # fmt: skip
+                          f"({ms_db:+.2f} dB) at {w[k]:.3g} rad/s")  # fmt: skip
         ax.plot([w[k]], [db[k]], "o", color=color, ms=6)
     ax.axhline(0.0, color="0.3", lw=0.8)
     worst = max(1.0 / cd.margins.stability_margin for cd in design.coordinates)
