@@ -60,3 +60,23 @@ def test_currents_keep_a_near_limit_in_view(wall):
     assert {25.0, -25.0} <= drawn
     assert fig.axes[0].get_ylim()[1] >= 25.0
     assert "current limit ±25 A" in labels(fig.legends[0])
+
+
+@pytest.mark.parametrize("kind", ["gaps", "currents", "voltages"])
+def test_package_legends_cover_no_trace_and_no_limit(wall, kind):
+    """Each panel's legend had loc="best": on the currents it lay over the 25 A limit, on
+    the gaps over the backup guides' line, on eccentric-load over the steady currents."""
+    fig = getattr(wall, f"plot_{kind}")()
+    fig.canvas.draw()
+    for ax in fig.axes:
+        box = ax.get_legend().get_window_extent()
+        assert len(ax.get_legend().get_texts()) == 3
+        for line in ax.lines:
+            y = np.asarray(line.get_ydata(), dtype=float)
+            if len(y) == 2 and y[0] == y[1]:  # a limit or the working gap, across the axes
+                level = ax.transData.transform([(0.0, y[0])])[0, 1]
+                assert not box.y0 <= level <= box.y1, (ax.get_title(), line.get_label())
+            elif len(y) > 2:
+                xy = ax.transData.transform(line.get_xydata())
+                inside = (xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0)
+                assert not np.any(inside & (xy[:, 1] < box.y1)), (ax.get_title(), line.get_label())

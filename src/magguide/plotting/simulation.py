@@ -28,6 +28,11 @@ HIDDEN_FRACTION = 0.01
 legend as hidden under the others [-]."""
 
 
+LEGEND_ROOM = 0.13
+"""Fraction of each package panel's height kept free at the top for its one-row legend
+[-]."""
+
+
 def _shade(ax, res: Results, labelled: bool = False) -> None:
     """Shade the disturbance and dot its start (with legend labels if ``labelled``)."""
     for kind, style, label in _shade_styles(res):
@@ -157,7 +162,11 @@ def _per_package(
         where = places.get(pkg)
         ax.set_title(f"{pkg}: {where}" if where else pkg, fontsize=9)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        # one row along the top, in room kept free of traces and limits (below): with
+        # loc="best" the legend lay over the traces or the limit line
+        n_entries = len(ax.get_legend_handles_labels()[0])
+        ax.legend(fontsize=7, loc="upper center", ncols=max(1, n_entries), borderaxespad=0.3,
+                  handlelength=1.5, columnspacing=1.2)  # fmt: skip
     handles = _shade_handles(res)
     view = max(top * 1.15, 1e-12)
     for value, style, label in limits:
@@ -175,7 +184,11 @@ def _per_package(
             handles.append(line)
         view = max(view, abs(v - c) * 1.05)
     if autoscale:
+        view /= 1.0 - 2.0 * LEGEND_ROOM  # symmetric about the centre, as fitted
         axes.flat[0].set_ylim(c - view, c + view)
+    else:
+        lo, hi = axes.flat[0].get_ylim()
+        axes.flat[0].set_ylim(lo, hi + LEGEND_ROOM / (1.0 - LEGEND_ROOM) * (hi - lo))
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     for ax in axes[:, 0]:
