@@ -9,7 +9,13 @@ import pytest
 
 from magguide.cli import main
 from magguide.errors import ConfigError
-from magguide.plotting.sweep import default_histograms, float_metrics, plot_histograms
+from magguide.plotting.sweep import (
+    default_histograms,
+    float_metrics,
+    plot_histograms,
+    plot_metric_map,
+    plot_stable_region,
+)
 from magguide.report import build_report
 from magguide.sweep.execute import run_sweep
 from magguide.sweep.report import load_results
@@ -92,6 +98,30 @@ def test_histograms_count_whole_cases_and_keep_notes_off_the_bars(results):
         for text in ax.texts:
             box = text.get_window_extent()
             assert not any(box.overlaps(b) for b in bars), (ax.get_xlabel(), text.get_text())
+
+
+def test_a_key_whose_range_follows_its_unit_is_drawn_in_its_unit(tmp_path):
+    """``sensors.gap_noise_rms`` is described "[m], in [0, 1e-3]": the axis was labelled
+    with the range, "[0, 1e-3]", in metres; the report's unit column said "0, 1e-3"."""
+    spec = SweepSpec.model_validate(
+        {
+            "name": "noise",
+            "vary": {
+                "car.mass": {"values": [600.0, 1200.0]},
+                "sensors.gap_noise_rms": {"values": [0.0, 2e-6, 1e-5]},
+            },
+            "outputs": SPEC["outputs"],
+        }
+    )
+    run_sweep(spec, tmp_path, workers=1, evaluator=saturating, progress=False)
+    noisy = load_results(tmp_path)
+    fig = plot_metric_map(noisy, "max_current", "car.mass", "sensors.gap_noise_rms")
+    assert fig.axes[0].get_ylabel() == "sensors.gap_noise_rms [mm]"
+    assert fig.axes[0].get_ylim()[1] == pytest.approx(0.0125, rel=0.3)  # 10 µm in mm
+    region = plot_stable_region(noisy, "sensors.gap_noise_rms")
+    assert region.axes[0].get_xlabel() == "sensors.gap_noise_rms [mm]"
+    html = build_report(sweep=tmp_path)
+    assert "<code>sensors.gap_noise_rms</code></td><td>m</td>" in html
 
 
 def test_cli_metrics_option(results, tmp_path, capsys):

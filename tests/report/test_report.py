@@ -162,6 +162,29 @@ def test_units_from_descriptions():
     assert strip_unit("rails at y = ±b [m]") == "rails at y = ±b"
 
 
+def test_a_range_after_the_unit_is_not_taken_for_it(model_report):
+    """The [controller] and [sensors] tables showed "1e-9, 0.05" as the unit of
+    controller.lqr_max_gap_deviation and cut its meaning to "…deviation [m], in"."""
+    described = "Bryson: allowed gap deviation [m], in [1e-9, 0.05]"
+    assert unit_of(described) == "m"
+    assert strip_unit(described) == "Bryson: allowed gap deviation, in [1e-9, 0.05]"
+    assert unit_of("poles [rad/s]: x = [-30, -45], complex as [re, im] pairs") == "rad/s"
+    row = re.search(
+        r"<code>controller\.lqr_max_gap_deviation</code></td><td[^>]*>.*?</td>"
+        r"<td>([^<]*)</td><td><span class=\"desc\">([^<]*)</span>",
+        model_report,
+    )
+    assert row is not None and row.groups() == (
+        "m",
+        "Bryson: allowed gap deviation, in [1e-9, 0.05]",
+    )
+    p = magguide.default_params()
+    for section, values in p.to_dict().items():
+        model = type(getattr(p, section))
+        for key in values:
+            assert "," not in unit_of(model.model_fields[key].description), (section, key)
+
+
 def test_table_escapes_text_and_aligns_numbers():
     html = table(["name", "value [N]"], [["<b>", 1.0], ["x", 2.5]])
     assert "&lt;b&gt;" in html

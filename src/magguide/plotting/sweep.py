@@ -8,6 +8,7 @@ quantities in their SI unit.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 
 import numpy as np
@@ -37,7 +38,9 @@ def _key_unit(key: str) -> str:
     section, _, field = key.partition(".")
     model = Params.model_fields[section].annotation
     desc = model.model_fields[field].description or ""  # type: ignore[union-attr]
-    return desc[desc.rfind("[") + 1 : desc.rfind("]")] if "[" in desc else ""
+    # the last [...] without a comma: not the range after the unit ("[m], in [0, 1e-3]")
+    units = [u for u in re.findall(r"\[([^\[\]]*)\]", desc) if "," not in u]
+    return units[-1] if units else ""
 
 
 def _label(results: SweepResults, name: str) -> str:

@@ -38,8 +38,15 @@ def esc(text: Any) -> str:
     return escape(str(text), quote=True)
 
 
+def _unit_match(description: str | None) -> re.Match | None:
+    """The ``[...]`` that holds the unit: the last one without a comma, so that a range
+    after it (``in [1e-9, 0.05]``) or a list (``[re, im]``) is not taken for it."""
+    matches = [m for m in _UNIT_RE.finditer(description or "") if "," not in m.group(1)]
+    return matches[-1] if matches else None
+
+
 def unit_of(description: str | None) -> str:
-    """The unit in a parameter description's last ``[...]``, or ``""``.
+    """The unit in a parameter description's last ``[...]`` that is not a range, or ``""``.
 
     Examples
     --------
@@ -47,23 +54,26 @@ def unit_of(description: str | None) -> str:
     'm'
     >>> unit_of("coil resistance R [Ω]")
     'Ω'
+    >>> unit_of("Bryson: allowed gap deviation [m], in [1e-9, 0.05]")
+    'm'
     """
-    matches = list(_UNIT_RE.finditer(description or ""))
-    return matches[-1].group(1) if matches else ""
+    m = _unit_match(description)
+    return m.group(1) if m else ""
 
 
 def strip_unit(description: str | None) -> str:
-    """``description`` without its last ``[unit]``.
+    """``description`` without its ``[unit]`` (see :func:`unit_of`).
 
     Examples
     --------
     >>> strip_unit("working air gap δ0 [m], in (0, 50 mm)")
     'working air gap δ0, in (0, 50 mm)'
+    >>> strip_unit("Bryson: allowed gap deviation [m], in [1e-9, 0.05]")
+    'Bryson: allowed gap deviation, in [1e-9, 0.05]'
     """
-    matches = list(_UNIT_RE.finditer(description or ""))
-    if not matches:
+    m = _unit_match(description)
+    if m is None:
         return description or ""
-    m = matches[-1]
     return (description[: m.start()] + description[m.end() :]).strip()
 
 
