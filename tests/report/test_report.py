@@ -126,6 +126,26 @@ def test_changed_parameters_are_marked(tmp_path):
     assert "changed" not in row
 
 
+def test_nested_parameter_tables_get_a_row_per_key(model_report, tmp_path):
+    """controller.comfort and sensors.accelerometers were one value each, a dict of 300
+    characters on one line (a numeric cell does not wrap) that pushed the [controller]
+    and [sensors] tables' value, unit and meaning columns out of view."""
+    values = re.findall(r'<td class="num">(.*?)</td>', model_report)
+    assert values and max(len(re.sub(r"<[^>]+>", "", v)) for v in values) < 40
+    assert "{&#x27;" not in model_report  # no dict written out as a value
+    for key, unit in (("controller.comfort.weight", "-"), ("controller.comfort.speed", "m/s"),
+                      ("sensors.accelerometers.bandwidth", "Hz")):  # fmt: skip
+        row = re.search(rf"<tr><td><code>{re.escape(key)}</code>.*?</tr>", model_report)
+        assert row is not None and f"<td>{unit}</td>" in row.group(0), key
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[controller.comfort]\nweight = 20.0\n")
+    html = build_report(params=cfg, generated=FIXED)
+    row = re.search(r"<tr><td><code>controller\.comfort\.weight</code>.*?</tr>", html).group(0)
+    assert ">20<" in row and "changed" in row
+    row = re.search(r"<tr><td><code>controller\.comfort\.speed</code>.*?</tr>", html).group(0)
+    assert "changed" not in row
+
+
 def test_linearisation_values_are_the_models(model_report):
     lin = magguide.linearize()
     assert fmt_number(lin.F0) in model_report

@@ -53,23 +53,45 @@ def parameters_section(params: Params) -> Section:
     ]
     for name, values in current.items():
         model = type(getattr(params, name))
-        rows = []
-        for key, value in values.items():
-            info = model.model_fields[key]
-            changed = value != defaults[name][key]
-            rows.append(
-                [
-                    Raw(f"<code>{esc(name)}.{esc(key)}</code>"),
-                    value,
-                    Raw(esc(unit_of(info.description)) or "–"),
-                    Raw(f'<span class="desc">{esc(strip_unit(info.description))}</span>'),
-                    Raw('<b class="yes">changed</b>' if changed else ""),
-                ]
-            )
+        rows = _parameter_rows(name, model, values, defaults[name])
         doc = plain_text((model.__doc__ or "").strip().split("\n\n")[0])
         parts.append(f"<h3>[{esc(name)}]</h3><p>{esc(doc)}</p>")
         parts.append(table(["key", "value", "unit", "meaning", ""], rows))
     return Section("parameters", "Parameters", "\n".join(parts))
+
+
+def _parameter_rows(prefix: str, model, values: dict, defaults: dict) -> list[list]:
+    """Rows (key, value, unit, meaning, changed) of one parameter table. A nested table
+    (``controller.comfort``, ``sensors.accelerometers``) gets a row of its own and one row
+    per key under it, ``controller.comfort.weight`` …: written as one value, its dict ran
+    to 300 characters on one line and pushed the table's other columns out of view."""
+    rows = []
+    for key, value in values.items():
+        info = model.model_fields[key]
+        sub = info.annotation
+        nested = isinstance(value, dict) and hasattr(sub, "model_fields")
+        changed = value != defaults.get(key)
+        if isinstance(value, dict) and not nested:
+            value = "; ".join(f"{k}: {fmt_text(v)}" for k, v in value.items()) or "none"
+        rows.append(
+            [
+                Raw(f"<code>{esc(prefix)}.{esc(key)}</code>"),
+                Raw("table, below") if nested else value,
+                Raw(esc(unit_of(info.description)) or "–"),
+                Raw(f'<span class="desc">{esc(strip_unit(info.description))}</span>'),
+                Raw('<b class="yes">changed</b>' if changed else ""),
+            ]
+        )
+        if nested:
+            rows += _parameter_rows(f"{prefix}.{key}", sub, value, defaults.get(key) or {})
+    return rows
+
+
+def fmt_text(value) -> str:
+    """A value of a plain (not parameter-model) dict as short text."""
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(fmt_text(v) for v in value) + "]"
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 _LIN_ROWS = (
