@@ -148,3 +148,17 @@ def test_sensitivity_legend_has_no_negative_zero(design):
     fig = plot_sensitivity(design)
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert labels and not any("-0.00 dB" in t or "−0.00 dB" in t for t in labels)
+
+
+@pytest.mark.parametrize("method", ["paper", "lqr"])
+def test_pole_map_legend_covers_no_pole_and_fits_a_report_column(method):
+    """The legend in the x panel covered the LQR design's closed-loop pole at −40 + 20j;
+    at 11 in wide the report (110 dpi, ~970 px) shrank the map to 80 %."""
+    fig = plot_poles(design_controller(method=method))
+    assert fig.get_figwidth() <= 9.5 and plot_nyquist(design_controller()).get_figwidth() <= 9.5
+    assert all(ax.get_legend() is None for ax in fig.axes)
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == ["open loop", "closed loop"]
+    fig.canvas.draw()
+    box = legend.get_window_extent()
+    assert not any(box.overlaps(ax.get_window_extent()) for ax in fig.axes)

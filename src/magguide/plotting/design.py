@@ -44,7 +44,7 @@ def plot_poles(design: Design) -> Figure:
     >>> len(fig.axes)
     6
     """
-    fig = Figure(figsize=(11, 6.5), layout="constrained")
+    fig = Figure(figsize=(9.5, 6.2), layout="constrained")
     axes = fig.subplots(2, 3)
     for ax, cd in zip(axes.ravel(), design.coordinates, strict=True):
         ol, cl = cd.open_loop_poles, cd.closed_loop_poles
@@ -79,7 +79,7 @@ def plot_poles(design: Design) -> Figure:
         off += [(p, "tab:red") for p in ol[np.abs(ol) > edge] if p.imag >= 0]
         for k, (p, color) in enumerate(sorted(off, key=lambda v: v[0].real, reverse=True)):
             ax.annotate(
-                f"◄ {p.real:.4g}" + (f"±{p.imag:.3g}j" if p.imag else ""),
+                (f"◄ {p.real:.4g}" + (f"±{p.imag:.3g}j" if p.imag else "")).replace("-", "−"),
                 (x_left, 0.0),
                 xytext=(4, 8 + 12 * k),
                 textcoords="offset points",
@@ -92,7 +92,9 @@ def plot_poles(design: Design) -> Figure:
         ax.set_xlabel("Re s [rad/s]")
         ax.set_ylabel("Im s [rad/s]")
         ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(loc="upper left", fontsize=8, framealpha=0.9)
+    # below the panels: in the x panel it covered an LQR design's closed-loop pole
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="outside lower center", ncols=2,
+               fontsize=9)  # fmt: skip
     plane = "" if design.sample_rate is None else " (s = ln z / T)"
     fig.suptitle(f"Pole map per coordinate — {_title(design)}{plane}")
     return fig
@@ -308,7 +310,7 @@ def plot_nyquist(design: Design, n_points: int = 2000) -> Figure:
     """
     from ..control.analysis import nyquist_check
 
-    fig = Figure(figsize=(11, 7.5), layout="constrained")
+    fig = Figure(figsize=(9.5, 7.2), layout="constrained")
     axes = fig.subplots(2, 3)
     w = np.geomspace(1e-3, 1e4 if design.sample_rate is None else np.pi * design.sample_rate,
                      n_points)  # fmt: skip
