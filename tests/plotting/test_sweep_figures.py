@@ -15,6 +15,7 @@ from magguide.plotting.sweep import (
     plot_histograms,
     plot_metric_map,
     plot_stable_region,
+    plot_zero_power,
 )
 from magguide.report import build_report
 from magguide.sweep.execute import run_sweep
@@ -122,6 +123,43 @@ def test_a_key_whose_range_follows_its_unit_is_drawn_in_its_unit(tmp_path):
     assert region.axes[0].get_xlabel() == "sensors.gap_noise_rms [mm]"
     html = build_report(sweep=tmp_path)
     assert "<code>sensors.gap_noise_rms</code></td><td>m</td>" in html
+
+
+def holding(case):
+    """Zero power holds up to 600 kg without current, the gap integral pays for any load."""
+    m, zp = case.values["load.mass"], bool(case.values["controller.zero_power"])
+    return {"stable": True, "touchdown": False, "offset_limited": zp and m > 600,
+            "power.holding": 0.0 if zp else 0.5 * m}  # fmt: skip
+
+
+def test_zero_power_figure_fits_a_report_column_with_readable_titles(tmp_path):
+    """At 14 in the report shrank it to 60 % (5 pt legend); its legend lay on the points
+    and each map had a colour bar of its own for one shared scale."""
+    spec = SweepSpec.model_validate(
+        {
+            "name": "zp",
+            "vary": {
+                "load.mass": {"values": [0.0, 500.0, 1000.0]},
+                "load.y": {"values": [0.0, 0.1, 0.2]},
+                "controller.zero_power": {"values": [False, True]},
+            },
+            "outputs": ["stable", "touchdown", "offset_limited", "power.holding"],
+        }
+    )
+    run_sweep(spec, tmp_path, workers=1, evaluator=holding, progress=False)
+    fig = plot_zero_power(load_results(tmp_path), "load.mass", "load.y")
+    assert fig.get_figwidth() <= 9.5
+    panels, bars = fig.axes[:3], fig.axes[3:]
+    assert len(bars) == 1 and bars[0].get_ylabel() == "holding power [W]"
+    assert all(ax.get_legend() is None for ax in panels)
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == [
+        "no current (6)", "offset limit (3)", "failed (0)"
+    ]  # fmt: skip
+    fig.canvas.draw()
+    titles = [ax.title.get_window_extent() for ax in panels]
+    assert not any(a.overlaps(b) for a, b in zip(titles, titles[1:], strict=False))
+    assert not any(legend.get_window_extent().overlaps(ax.get_window_extent()) for ax in panels)
 
 
 def test_cli_metrics_option(results, tmp_path, capsys):

@@ -364,7 +364,7 @@ def plot_zero_power(results: SweepResults, x: str, y: str, params=None) -> Figur
     ys, _ = _scaled(results, y)
     held = results.array("offset_limited") > 0.5
     power = results.array("power.holding")
-    fig = Figure(figsize=(14, 4.5), layout="constrained")
+    fig = Figure(figsize=(9.5, 3.6), layout="constrained")
     ax_r, ax_g, ax_z = fig.subplots(1, 3, sharex=True, sharey=True)
     free = zp & ok & ~held
     ax_r.scatter(xs[free], ys[free], s=30, color="C2", label=f"no current ({int(free.sum())})")
@@ -374,14 +374,18 @@ def plot_zero_power(results: SweepResults, x: str, y: str, params=None) -> Figur
     ax_r.scatter(xs[bad], ys[bad], s=30, marker="x", color="r", label=f"failed ({int(bad.sum())})")
     if params is not None:
         _draw_static_limit(ax_r, results, x, y, params)
-    ax_r.legend(loc="best", fontsize=8)
-    ax_r.set_title("zero-power: how the load is held")
+    # below the panels, as the figure's legend: in the panel it covered the points
+    fig.legend(*ax_r.get_legend_handles_labels(), loc="outside lower center", ncols=3,
+               fontsize=8)  # fmt: skip
+    ax_r.set_title("zero-power: how the load is held", fontsize=10)
     vmax = float(np.nanmax(power)) if np.any(np.isfinite(power)) else 1.0
     for ax, sel, title in ((ax_g, ~zp, "gap integral"), (ax_z, zp, "zero-power")):
-        _power_map(fig, ax, results, xs[sel], ys[sel], power[sel], x, y, vmax)
+        shown = _power_map(ax, results, xs[sel], ys[sel], power[sel], x, y, vmax)
         bad = sel & ~ok
         ax.scatter(xs[bad], ys[bad], marker="x", color="r", s=20)
-        ax.set_title(f"holding power, {title} [W]")
+        ax.set_title(f"holding power, {title}", fontsize=10)
+    # one colour bar for both maps: they share the scale 0 … vmax
+    fig.colorbar(shown, ax=[ax_g, ax_z], label="holding power [W]")
     for ax in (ax_r, ax_g, ax_z):
         ax.set_xlabel(_label(results, x))
         ax.grid(True, alpha=0.3)
@@ -389,16 +393,14 @@ def plot_zero_power(results: SweepResults, x: str, y: str, params=None) -> Figur
     return fig
 
 
-def _power_map(fig, ax, results, xs, ys, values, x, y, vmax) -> None:
-    """Heat map (grids) or scatter of ``values`` on one colour scale, 0 … ``vmax``."""
+def _power_map(ax, results, xs, ys, values, x, y, vmax):
+    """Heat map (grids) or scatter of ``values`` on one colour scale, 0 … ``vmax``; returns
+    what it drew, for the colour bar."""
     scale = {"cmap": "magma", "vmin": 0.0, "vmax": max(vmax, 1e-12)}
     if x in results.grid_keys and y in results.grid_keys and xs.size:
         ux, uy, grid = _cell_grid(xs, ys, values, np.max)
-        mesh = ax.pcolormesh(_edges(ux), _edges(uy), grid, shading="flat", **scale)
-        fig.colorbar(mesh, ax=ax, label="W")
-    else:
-        sc = ax.scatter(xs, ys, c=values, s=16, **scale)
-        fig.colorbar(sc, ax=ax, label="W")
+        return ax.pcolormesh(_edges(ux), _edges(uy), grid, shading="flat", **scale)
+    return ax.scatter(xs, ys, c=values, s=16, **scale)
 
 
 def _draw_static_limit(ax, results: SweepResults, x: str, y: str, params) -> None:
