@@ -5,12 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from magguide.params import default_params
 from magguide.sim.simulation import simulate
 
 
 @pytest.fixture(scope="module")
 def wall():
     return simulate("wall-impact", controller="continuous", duration=0.6)
+
+
+def _zero_power():
+    p = default_params()
+    return p.model_copy(
+        update={"controller": p.controller.model_copy(update={"zero_power": True})}
+    )
 
 
 def labels(legend) -> list[str]:
@@ -20,8 +28,9 @@ def labels(legend) -> list[str]:
 def test_deviations_legend_has_the_impact_its_start_and_the_hidden_coordinates(wall):
     fig = wall.plot_deviations()
     top, bottom = (labels(ax.get_legend()) for ax in fig.axes)
-    assert "impact: 1000 N pulse, 0.2 s (0.1–0.3 s)" in top  # the shaded band
-    assert any(t.startswith("t = 0.1 s: disturbance starts") for t in top)  # the dotted line
+    shared = labels(fig.legends[0])  # below the panels
+    assert "impact: 1000 N pulse, 0.2 s (0.1–0.3 s)" in shared  # the shaded band
+    assert any(t.startswith("t = 0.1 s: disturbance starts") for t in shared)  # dotted line
     # y and α stay at rounding level under the others: the legend says so and how small
     assert top[0] == "x" and top[1].startswith("y (≤ ") and "hidden under the others" in top[1]
     assert bottom[0].startswith("α (≤ ") and "hidden" in bottom[0]
@@ -69,14 +78,34 @@ def test_package_legends_cover_no_trace_and_no_limit(wall, kind):
     fig = getattr(wall, f"plot_{kind}")()
     fig.canvas.draw()
     for ax in fig.axes:
-        box = ax.get_legend().get_window_extent()
         assert len(ax.get_legend().get_texts()) == 3
-        for line in ax.lines:
-            y = np.asarray(line.get_ydata(), dtype=float)
-            if len(y) == 2 and y[0] == y[1]:  # a limit or the working gap, across the axes
-                level = ax.transData.transform([(0.0, y[0])])[0, 1]
-                assert not box.y0 <= level <= box.y1, (ax.get_title(), line.get_label())
-            elif len(y) > 2:
-                xy = ax.transData.transform(line.get_xydata())
-                inside = (xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0)
-                assert not np.any(inside & (xy[:, 1] < box.y1)), (ax.get_title(), line.get_label())
+        assert _legend_covers(ax) == [], ax.get_title()
+
+
+def _legend_covers(ax) -> list[str]:
+    """Labels of the traces (and lines across the axes) that the legend of ``ax`` covers."""
+    box = ax.get_legend().get_window_extent()
+    covered = []
+    for line in ax.lines:
+        y = np.asarray(line.get_ydata(), dtype=float)
+        if len(y) == 2 and y[0] == y[1]:  # a limit or the working gap, across the axes
+            level = ax.transData.transform([(0.0, y[0])])[0, 1]
+            if box.y0 <= level <= box.y1 and y[0] != 0.0:  # (the zero line: no data)
+                covered.append(line.get_label())
+        elif len(y) > 2:
+            xy = ax.transData.transform(line.get_xydata())
+            inside = (xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0)
+            if np.any(inside & (xy[:, 1] < box.y1)):
+                covered.append(line.get_label())
+    return covered
+
+
+def test_deviation_legends_cover_no_trace():
+    """At "upper right" the legends lay on boarding's largest peaks (x, y at 4.2 s) and on
+    a zero-power eccentric load's α, which stays at 0.93 mrad."""
+    for res in (simulate("boarding", controller="continuous", duration=4.5),
+                simulate("eccentric-load", params=_zero_power(), duration=1.0)):  # fmt: skip
+        fig = res.plot_deviations()
+        fig.canvas.draw()
+        for ax in fig.axes:
+            assert _legend_covers(ax) == [], (res.scenario, ax.get_ylabel())

@@ -89,9 +89,10 @@ def plot_deviations(res: Results) -> Figure:
     """Deviation of every coordinate from the working point (paper Fig. 6).
 
     Translations x, y in mm (top), rotations α, β, γ and torsion φ in mrad (bottom); the
-    disturbance is shaded and its start dotted (both in the legend). A coordinate whose
-    largest deviation is below 1 % of its panel's lies under the others: its legend entry
-    says so and gives its size.
+    disturbance is shaded and its start dotted (both in the legend below the panels). Each
+    panel names its coordinates in one row along its top, in room kept free of the
+    traces. A coordinate whose largest deviation is below 1 % of its panel's lies under
+    the others: its legend entry says so and gives its size.
 
     Returns
     -------
@@ -107,14 +108,29 @@ def plot_deviations(res: Results) -> Figure:
             name = _LABELS[COORDINATES[i]]
             note = _hidden_note(values[:, k], top, unit)
             ax.plot(res.time, values[:, k], label=name + note, color=f"C{k}")
-        _shade(ax, res, labelled=ax is ax_t)
+        _shade(ax, res)
         ax.axhline(0.0, color="k", lw=0.5)
         ax.set_ylabel(f"deviation [{unit}]")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
+        # one row along the top, in room kept free (at "upper right" it lay on the traces
+        # of boarding and of a zero-power eccentric load)
+        ax.legend(loc="upper center", ncols=len(idx), fontsize=8, borderaxespad=0.3,
+                  handlelength=1.5, columnspacing=1.2)  # fmt: skip
+        _make_room(ax, DEVIATION_LEGEND_ROOM)
     ax_r.set_xlabel("time [s]")
+    fig.legend(handles=_shade_handles(res), loc="outside lower center", ncols=2, fontsize=8)
     ax_t.set_title(_title(res, "Deviation of the positioning variables"))
     return fig
+
+
+DEVIATION_LEGEND_ROOM = 0.11
+"""Fraction of each deviation panel's height kept free at the top for its legend [-]."""
+
+
+def _make_room(ax, room: float) -> None:
+    """Raise the top of ``ax`` so that the top ``room`` of its height holds no data."""
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + room / (1.0 - room) * (hi - lo))
 
 
 def _package_places() -> dict[str, str]:
@@ -187,8 +203,7 @@ def _per_package(
         view /= 1.0 - 2.0 * LEGEND_ROOM  # symmetric about the centre, as fitted
         axes.flat[0].set_ylim(c - view, c + view)
     else:
-        lo, hi = axes.flat[0].get_ylim()
-        axes.flat[0].set_ylim(lo, hi + LEGEND_ROOM / (1.0 - LEGEND_ROOM) * (hi - lo))
+        _make_room(axes.flat[0], LEGEND_ROOM)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     for ax in axes[:, 0]:
