@@ -109,3 +109,9 @@ def test_deviation_legends_cover_no_trace():
         fig.canvas.draw()
         for ax in fig.axes:
             assert _legend_covers(ax) == [], (res.scenario, ax.get_ylabel())
+
+
+def test_power_legend_names_the_holding_window(wall):
+    """The green band of the holding window was drawn but not named."""
+    top = labels(wall.plot_power().axes[0].get_legend())
+    assert top[0].startswith("total (holding ") and "holding window: the last 0.2 s" in top

@@ -267,7 +267,8 @@ def plot_power(res: Results) -> Figure:
     if res.power_budget is not None:
         ax_t.axhline(res.power_budget, color="r", lw=0.8, ls="--", label="budget")
     if res.time.size > 1:
-        ax_t.axvspan(res.time[-1] - pw.holding_window, res.time[-1], color="C2", alpha=0.15)
+        ax_t.axvspan(res.time[-1] - pw.holding_window, res.time[-1], color="C2", alpha=0.15,
+                     label=f"holding window: the last {pw.holding_window:g} s")  # fmt: skip
     names = res.magnet_names
     for pkg in sorted({n[:2] for n in names}):
         cols = [j for j, n in enumerate(names) if n.startswith(pkg)]
