@@ -121,6 +121,11 @@ def test_a_key_whose_range_follows_its_unit_is_drawn_in_its_unit(tmp_path):
     assert fig.axes[0].get_ylim()[1] == pytest.approx(0.0125, rel=0.3)  # 10 µm in mm
     region = plot_stable_region(noisy, "sensors.gap_noise_rms")
     assert region.axes[0].get_xlabel() == "sensors.gap_noise_rms [mm]"
+    assert region.axes[0].get_title() == (
+        "Stable region: fraction of cases ok over sensors.gap_noise_rms (6 of 6 ok)"
+    )
+    region = plot_stable_region(noisy, "car.mass", "sensors.gap_noise_rms")
+    assert region.axes[0].get_title().startswith("Stable region: cases ok and failed over")
     html = build_report(sweep=tmp_path)
     assert "<code>sensors.gap_noise_rms</code></td><td>m</td>" in html
 

@@ -312,7 +312,12 @@ def plot_stable_region(results: SweepResults, x: str, y: str | None = None) -> F
         ax.set_ylabel(_label(results, y))
         ax.legend(loc="best", fontsize=8)
     ax.set_xlabel(_label(results, x))
-    ax.set_title("Stable region: cases that did not fail")
+    # it draws the failed cases too, by kind: the title said "cases that did not fail"
+    over = x if y is None else f"{x} and {y}"
+    what = "fraction of cases ok" if y is None else "cases ok and failed"
+    ax.set_title(
+        f"Stable region: {what} over {over} ({int(np.sum(ok))} of {ok.size} ok)", fontsize=10
+    )
     ax.grid(True, alpha=0.3)
     return fig
 
