@@ -63,6 +63,8 @@ def test_spectra_legend_is_below_the_axes_not_over_the_spectra():
     box = legend.get_window_extent()
     assert not any(_overlap(box, ax.get_window_extent()) for ax in fig.axes)
     assert "Welch" in fig.get_suptitle() and r"$W_\mathrm{d}$" in fig.get_suptitle()
+    first = min(float(line.get_xdata()[0]) for line in fig.axes[0].lines)
+    assert fig.axes[0].get_xlim()[0] == first == 0.25  # 4 s Welch segments: no empty band
 
 
 SEVEN = [

@@ -103,11 +103,13 @@ def plot_acceleration_spectra(traces: Traces, segment_seconds: float = 4.0) -> F
     fig = Figure(figsize=(9, 6.5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
     top = np.zeros(2)
+    lowest = np.inf  # the lowest frequency drawn (the first Welch bin above 0)
     for label, (t, a) in traces.items():
         t = np.asarray(t, dtype=float)
         fs = 1.0 / (t[1] - t[0])
         nper = int(min(len(t), max(16, segment_seconds * fs)))
         f, pxx = signal.welch(np.asarray(a) / MILLI_G, fs=fs, nperseg=nper, axis=0)
+        lowest = min(lowest, float(f[1])) if f.size > 1 else lowest
         for k, ax in enumerate(axes):
             ax.loglog(f[1:], pxx[1:, k], lw=0.8, label=label)
             top[k] = max(top[k], float(np.max(pxx[1:, k])))
@@ -116,7 +118,8 @@ def plot_acceleration_spectra(traces: Traces, segment_seconds: float = 4.0) -> F
             ax.set_ylim(top[k] * 1e-8, top[k] * 3)
         ax.set_ylabel(f"PSD of {WD}-weighted $a_{_AXES[k]}$ [mg²/Hz]")
         ax.grid(True, which="both", alpha=0.3)
-        ax.set_xlim(0.1, 200.0)
+        # from the first frequency drawn: 0.1 Hz left an empty band below 0.25 Hz
+        ax.set_xlim(lowest if np.isfinite(lowest) else 0.1, 200.0)
     axes[-1].set_xlabel("frequency [Hz]")
     # below the axes, as in plot_weighted_accelerations: inside, it hid the low spectra
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", fontsize=7)
