@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from magguide.plotting.comfort import (
     plot_acceleration_spectra,
@@ -59,7 +60,7 @@ def test_spectra_legend_is_below_the_axes_not_over_the_spectra():
     assert all(ax.get_legend() is None for ax in fig.axes)
     (legend,) = fig.legends
     assert [t.get_text() for t in legend.get_texts()] == list(_traces())
-    fig.canvas.draw()
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
     box = legend.get_window_extent()
     assert not any(_overlap(box, ax.get_window_extent()) for ax in fig.axes)
     assert "Welch" in fig.get_suptitle() and r"$W_\mathrm{d}$" in fig.get_suptitle()
@@ -93,7 +94,7 @@ def test_comparison_names_read_horizontally_and_fit_a_report_column():
     assert ax.yaxis_inverted()  # the first case on top, as in the tables
     assert "A95" in fig.get_suptitle() and "constant speed" in fig.get_suptitle()
     assert all("[mg]" in a.get_xlabel() for a in fig.axes)
-    fig.canvas.draw()
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
     boxes = [tick.get_window_extent() for tick in ax.get_yticklabels()]
     assert not any(_overlap(p, q) for p, q in zip(boxes, boxes[1:], strict=False))
     (legend,) = fig.legends  # below the panels: inside, it covered the last bars' values
@@ -121,7 +122,7 @@ def test_tradeoff_weights_do_not_overlap():
     run = {"height": 60.0, "rated_speed": 4.0, "seed": 0}
     data = {"points": pts, "roller": roller, "run": run, "default_weight": 10.0}
     fig = plot_tradeoff(data, 3e-3)
-    fig.canvas.draw()
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
     for ax in fig.axes:
         labels = [t for t in ax.texts if t.get_text().startswith("w=")]
         assert [t.get_text() for t in labels] == [f"w={w:g}" for w in weights]

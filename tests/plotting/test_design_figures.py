@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from magguide.cli import main
 from magguide.control.analysis import frequency_response, nyquist_check
@@ -129,7 +130,7 @@ def test_nyquist_ticks_read_true_values_and_the_legend_covers_no_curve(design):
 def test_bode_inset_covers_no_curve_and_its_title_no_line(method, rate):
     """The inset's title sat on the 0 dB line of the paper design's magnitude plot."""
     fig = plot_bode(design_controller(method=method, sample_rate=rate))
-    fig.canvas.draw()
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
     ax = fig.axes[0]
     (inset,) = ax.child_axes
     box, title = inset.get_window_extent(), inset.title.get_window_extent()
@@ -159,6 +160,6 @@ def test_pole_map_legend_covers_no_pole_and_fits_a_report_column(method):
     assert all(ax.get_legend() is None for ax in fig.axes)
     (legend,) = fig.legends
     assert [t.get_text() for t in legend.get_texts()] == ["open loop", "closed loop"]
-    fig.canvas.draw()
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
     box = legend.get_window_extent()
     assert not any(box.overlaps(ax.get_window_extent()) for ax in fig.axes)

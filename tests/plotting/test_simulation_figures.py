@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from magguide.params import default_params
 from magguide.sim.simulation import simulate
@@ -76,7 +77,7 @@ def test_package_legends_cover_no_trace_and_no_limit(wall, kind):
     """Each panel's legend had loc="best": on the currents it lay over the 25 A limit, on
     the gaps over the backup guides' line, on eccentric-load over the steady currents."""
     fig = getattr(wall, f"plot_{kind}")()
-    fig.canvas.draw()
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
     for ax in fig.axes:
         assert len(ax.get_legend().get_texts()) == 3
         assert _legend_covers(ax) == [], ax.get_title()
@@ -106,7 +107,7 @@ def test_deviation_legends_cover_no_trace():
     for res in (simulate("boarding", controller="continuous", duration=4.5),
                 simulate("eccentric-load", params=_zero_power(), duration=1.0)):  # fmt: skip
         fig = res.plot_deviations()
-        fig.canvas.draw()
+        FigureCanvasAgg(fig).draw()  # lays the figure out as saved
         for ax in fig.axes:
             assert _legend_covers(ax) == [], (res.scenario, ax.get_ylabel())
 
