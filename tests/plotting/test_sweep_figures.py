@@ -6,6 +6,7 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from magguide.cli import main
 from magguide.errors import ConfigError
@@ -91,7 +92,7 @@ def test_histograms_count_whole_cases_and_keep_notes_off_the_bars(results):
     """The count axis had ticks at 2.5 cases, and the limit's note at the top right covered
     the tallest bar (min_gap of a 40-case Monte Carlo)."""
     fig = plot_histograms(results)
-    fig.canvas.draw()
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
     for ax in (ax for ax in fig.axes if ax.get_visible()):
         ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]
         assert ticks and all(float(t).is_integer() for t in ticks), ax.get_xlabel()
@@ -161,10 +162,30 @@ def test_zero_power_figure_fits_a_report_column_with_readable_titles(tmp_path):
     assert [t.get_text() for t in legend.get_texts()] == [
         "no current (6)", "offset limit (3)", "failed (0)"
     ]  # fmt: skip
-    fig.canvas.draw()
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
     titles = [ax.title.get_window_extent() for ax in panels]
     assert not any(a.overlaps(b) for a, b in zip(titles, titles[1:], strict=False))
     assert not any(legend.get_window_extent().overlaps(ax.get_window_extent()) for ax in panels)
+
+
+def narrow(case):
+    """Peaks within a narrow band, as the torsion's in a grid study (0.2050–0.2175)."""
+    return {**saturating(case), "x.peak": 2.05e-4 + 1.25e-8 * (case.values["car.mass"] - 500)}
+
+
+def test_histogram_tick_labels_do_not_run_into_each_other(tmp_path):
+    spec = SweepSpec.model_validate(SPEC)
+    run_sweep(spec, tmp_path, workers=1, evaluator=narrow, progress=False)
+    fig = plot_histograms(load_results(tmp_path), ["x.peak"] * 3)
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
+    ax = fig.axes[0]
+    lo, hi = ax.get_xlim()
+    shown = [
+        t for t, v in zip(ax.get_xticklabels(), ax.get_xticks(), strict=True) if lo <= v <= hi
+    ]
+    boxes = [t.get_window_extent() for t in shown]
+    assert len(boxes) >= 3
+    assert all(b.x0 - a.x1 >= 4 for a, b in zip(boxes, boxes[1:], strict=False))  # 4 px apart
 
 
 def test_cli_metrics_option(results, tmp_path, capsys):

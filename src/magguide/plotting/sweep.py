@@ -207,6 +207,8 @@ def plot_histograms(
             v = np.abs(v)
         counts, _, _ = ax.hist(v, bins=min(50, max(5, int(np.sqrt(v.size)))), color="C0")
         ax.ticklabel_format(axis="x", useOffset=False)
+        # at most five intervals: six-digit values (0.2075 mrad) ran into each other
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
         # whole cases on the count axis, and room above the bars for the limit's note
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylim(0, HEADROOM * max(1.0, float(np.max(counts, initial=0.0))))
