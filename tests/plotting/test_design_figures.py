@@ -121,6 +121,9 @@ def test_nyquist_ticks_read_true_values_and_the_legend_covers_no_curve(design):
             assert np.allclose(ticks, drawn)
         assert ax.get_legend() is None
     assert _compress_radius(30.0) == pytest.approx(fig.axes[0].get_xlim()[1])
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
+    boxes = [t.get_window_extent() for t in fig.axes[0].get_xticklabels()]
+    assert all(b.x0 - a.x1 >= 6 for a, b in zip(boxes, boxes[1:], strict=False))  # (−10 −5)
     (legend,) = fig.legends
     assert "ω > 0" in legend.get_texts()[0].get_text()
 

@@ -256,7 +256,7 @@ NYQUIST_MAX = 30.0
 integrator's pole sends them to infinity) [-]."""
 
 
-NYQUIST_TICKS = (-30.0, -10.0, -5.0, -2.0, 0.0, 2.0, 5.0, 10.0, 30.0)
+NYQUIST_TICKS = (-30.0, -10.0, -2.0, 0.0, 2.0, 10.0, 30.0)
 """Tick values of the Nyquist axes: true values of Re L and Im L on the axes [-]."""
 
 NYQUIST_RINGS = (2.0, 5.0, 10.0)
