@@ -152,6 +152,27 @@ def test_sensitivity_legend_has_no_negative_zero(design):
     fig = plot_sensitivity(design)
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert labels and not any("-0.00 dB" in t or "−0.00 dB" in t for t in labels)
+    # continuous: |S| → M_s as ω → ∞ ("at 1e+04 rad/s" named the plot's end as the peak);
+    # digital: at the Nyquist frequency
+    tail = "as ω → ∞" if design.sample_rate is None else "at 3.14e+04 rad/s"
+    assert all(t.endswith(tail) for t in labels)
+
+
+def test_sensitivity_note_sits_on_no_line(design):
+    """The note on the largest M_s lay on the 0 dB line at the top left."""
+    fig = plot_sensitivity(design)
+    FigureCanvasAgg(fig).draw()  # lays the figure out as saved
+    ax = fig.axes[0]
+    (note,) = ax.texts
+    box = note.get_bbox_patch().get_window_extent()
+    for line in ax.lines:
+        xy = ax.transData.transform(line.get_xydata())
+        if len(xy) == 2 and xy[0, 1] == xy[1, 1]:  # the 0 dB line, across the axes
+            assert not box.y0 <= xy[0, 1] <= box.y1
+            continue
+        inside = (xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0)
+        assert not np.any(inside & (xy[:, 1] < box.y1)), line.get_label()
+    assert not box.overlaps(ax.get_legend().get_window_extent())
 
 
 @pytest.mark.parametrize("method", ["paper", "lqr"])

@@ -420,15 +420,21 @@ def plot_sensitivity(design: Design, n_points: int = 600) -> Figure:
         ms = 1.0 / cd.margins.stability_margin
         ms_db = 20 * np.log10(ms) + 0.0  # + 0.0: no "−0.00 dB"
         ms_db = 0.0 if abs(ms_db) < 0.005 else ms_db
+        # a continuous loop's |S| still rises at the plot's end: its peak is approached
+        # as ω → ∞, not reached at the last frequency drawn
+        at = ("as ω → ∞" if design.sample_rate is None and k == w.size - 1
+              else f"at {w[k]:.3g} rad/s")  # fmt: skip
         ax.semilogx(w, db, color=color, ls=style, lw=1.6,
                     label=f"{_LABELS[cd.coordinate]}: M_s = {ms:.4f} "
-                          f"({ms_db:+.2f} dB) at {w[k]:.3g} rad/s")  # fmt: skip
+                          f"({ms_db:+.2f} dB) {at}")  # fmt: skip
         ax.plot([w[k]], [db[k]], "o", color=color, ms=6)
     ax.axhline(0.0, color="0.3", lw=0.8)
     worst = max(1.0 / cd.margins.stability_margin for cd in design.coordinates)
-    ax.text(0.02, 0.97, f"largest M_s = {worst:.4f}: a disturbance at\nthe plant input is "
+    # right, below the curves' plateau and above the legend: at the top left it sat on
+    # the 0 dB line
+    ax.text(0.98, 0.80, f"largest M_s = {worst:.4f}: a disturbance at\nthe plant input is "
             "amplified at most\nby this factor (full-state loops;\nwith observers the loop "
-            "there differs)", transform=ax.transAxes, va="top", fontsize=8,
+            "there differs)", transform=ax.transAxes, ha="right", va="top", fontsize=8,
             bbox={"facecolor": "white", "alpha": 0.85, "lw": 0})  # fmt: skip
     ax.set_xlabel("ω [rad/s]")
     ax.set_ylabel("|S| [dB]")
