@@ -80,25 +80,27 @@ SEVEN = [
 
 
 def test_comparison_names_read_horizontally_and_fit_a_report_column():
-    """The seven cases of magguide comfort: the names were rotated x tick labels on a
-    14 in figure that the report shrank to 5 pt text; now horizontal, wrapped, in order."""
+    """The seven cases of magguide comfort: the names were x tick labels rotated by 20° on
+    a 14 in figure that the report shrank to 5 pt text; now horizontal, wrapped, apart."""
     t = np.arange(0.0, 10.0, 1e-3)
     a = np.column_stack([np.sin(2 * np.pi * 3 * t), np.sin(2 * np.pi * 1.5 * t)]) * 0.05
     metrics = {lab: comfort_metrics(t, (1 + k) * a, (2.0, 8.0)) for k, lab in enumerate(SEVEN)}
     fig = plot_comfort_comparison(metrics)
-    assert fig.get_figwidth() <= 10.0
-    ax = fig.axes[0]
-    names = [tick.get_text().replace("\n", " ") for tick in ax.get_yticklabels()]
+    assert fig.get_figwidth() <= 9.5
+    ax = fig.axes[-1]
+    names = [tick.get_text().replace("\n", " ") for tick in ax.get_xticklabels()]
     assert names == SEVEN
-    assert all(tick.get_rotation() == 0 for tick in ax.get_yticklabels())
-    assert ax.yaxis_inverted()  # the first case on top, as in the tables
+    assert all(tick.get_rotation() == 0 for tick in ax.get_xticklabels())
+    heights = [p.get_height() for p in fig.axes[0].patches]  # x on top, the values as bars
+    assert heights[0] == metrics[SEVEN[0]].constant_speed.x.a95_mg
     assert "A95" in fig.get_suptitle() and "constant speed" in fig.get_suptitle()
-    assert all("[mg]" in a.get_xlabel() for a in fig.axes)
+    assert all("[mg]" in a.get_ylabel() for a in fig.axes)
     FigureCanvasAgg(fig).draw()  # lays the figure out as saved
-    boxes = [tick.get_window_extent() for tick in ax.get_yticklabels()]
-    assert not any(_overlap(p, q) for p, q in zip(boxes, boxes[1:], strict=False))
-    (legend,) = fig.legends  # below the panels: inside, it covered the last bars' values
+    boxes = [tick.get_window_extent() for tick in ax.get_xticklabels()]
+    assert all(b.x0 - a.x1 >= 4 for a, b in zip(boxes, boxes[1:], strict=False))
+    (legend,) = fig.legends  # below the panels: inside, it covered the bars' values
     assert not any(_overlap(legend.get_window_extent(), a.get_window_extent()) for a in fig.axes)
+    assert not any(_overlap(legend.get_window_extent(), b) for b in boxes)
 
 
 def test_tradeoff_weights_do_not_overlap():

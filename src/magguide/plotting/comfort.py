@@ -127,9 +127,8 @@ def plot_acceleration_spectra(traces: Traces, segment_seconds: float = 4.0) -> F
     return fig
 
 
-CASE_LABEL_WIDTH = 32
-"""Case names longer than this many characters are wrapped onto several lines in the bar
-chart's case axis [characters]."""
+COMPARISON_WIDTH = 9.5
+"""Width of the comparison bar chart [in]: it fits the report's column (110 dpi) unshrunk."""
 
 
 def plot_comfort_comparison(
@@ -137,9 +136,8 @@ def plot_comfort_comparison(
 ) -> Figure:
     """Bar chart of A95 and max peak-to-peak [mg], x and y, one group per entry.
 
-    Horizontal bars, one row per entry (the first at the top), so that the case names read
-    horizontally (wrapped when long) at any number of cases; x and y side by side on one
-    scale.
+    x above y on one scale, the case names under the groups, horizontal and wrapped to the
+    group's width (rotated, they were unreadable at the report's size).
 
     Parameters
     ----------
@@ -149,11 +147,11 @@ def plot_comfort_comparison(
         Which window to show; entries without a constant-speed phase use the whole run.
     """
     labels = list(metrics)
-    wrapped = [textwrap.fill(lab, CASE_LABEL_WIDTH) for lab in labels]
+    chars = max(12, int((COMPARISON_WIDTH - 0.8) / max(1, len(labels)) / 0.062))
+    wrapped = [textwrap.fill(lab, chars) for lab in labels]
     lines = max((w.count("\n") + 1 for w in wrapped), default=1)
-    height = max(3.5, len(labels) * (0.22 + 0.16 * lines) + 1.6)
-    fig = Figure(figsize=(9.5, height), layout="constrained")
-    axes = fig.subplots(1, 2, sharex=True, sharey=True)
+    fig = Figure(figsize=(COMPARISON_WIDTH, 5.4 + 0.14 * lines), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True, sharey=True)
     width = 0.38
     pos = np.arange(len(labels))
     shown = window.replace("_", " ")
@@ -166,16 +164,15 @@ def plot_comfort_comparison(
             axis = w.x if k == 0 else w.y
             a95.append(axis.a95_mg)
             p2p.append(axis.max_peak_to_peak_mg)
-        b1 = ax.barh(pos - width / 2, a95, width, label="A95")
-        b2 = ax.barh(pos + width / 2, p2p, width, label="max peak-to-peak")
-        ax.bar_label(b1, fmt="%.1f", fontsize=7, padding=2)
-        ax.bar_label(b2, fmt="%.1f", fontsize=7, padding=2)
+        b1 = ax.bar(pos - width / 2, a95, width, label="A95")
+        b2 = ax.bar(pos + width / 2, p2p, width, label="max peak-to-peak")
+        ax.bar_label(b1, fmt="%.1f", fontsize=7)
+        ax.bar_label(b2, fmt="%.1f", fontsize=7)
         ax.set_title(f"{_AXES[k]} ({shown})", fontsize=10)
-        ax.set_xlabel(f"{WD}-weighted acceleration [mg]")
-        ax.grid(True, axis="x", alpha=0.3)
-        ax.margins(x=0.14)
-    axes[0].set_yticks(pos, wrapped, fontsize=8)
-    axes[0].invert_yaxis()  # the first case at the top, as in the tables
+        ax.set_ylabel(f"{WD}-weighted $a_{_AXES[k]}$ [mg]")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.margins(y=0.15)
+    axes[-1].set_xticks(pos, wrapped, fontsize=8)
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=2,
                fontsize=8)  # fmt: skip
     fig.suptitle(
