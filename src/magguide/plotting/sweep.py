@@ -8,10 +8,12 @@ quantities in their SI unit.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from ..sweep.report import SweepResults, failure_kind
 
@@ -36,7 +38,9 @@ def _key_unit(key: str) -> str:
     section, _, field = key.partition(".")
     model = Params.model_fields[section].annotation
     desc = model.model_fields[field].description or ""  # type: ignore[union-attr]
-    return desc[desc.rfind("[") + 1 : desc.rfind("]")] if "[" in desc else ""
+    # the last [...] without a comma: not the range after the unit ("[m], in [0, 1e-3]")
+    units = [u for u in re.findall(r"\[([^\[\]]*)\]", desc) if "," not in u]
+    return units[-1] if units else ""
 
 
 def _label(results: SweepResults, name: str) -> str:
@@ -143,6 +147,11 @@ def metric_limits(params) -> dict[str, tuple[float, tuple[str, ...], str]]:
     }  # fmt: skip
 
 
+HEADROOM = 1.25
+"""A histogram's count axis reaches this factor above its tallest bar, so that the note of
+its limit (drawn at the top) stays clear of the bars [-]."""
+
+
 def plot_histograms(
     results: SweepResults, metrics: Sequence[str] | None = None, params=None
 ) -> Figure:
@@ -189,22 +198,27 @@ def plot_histograms(
     n = max(1, len(chosen))
     cols = min(3, n)
     rows = math.ceil(n / cols)
-    fig = Figure(figsize=(4.3 * cols, 3.2 * rows + 0.4), layout="constrained")
+    fig = Figure(figsize=(3.6 * cols, 2.9 * rows + 0.4), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax, name in zip(axes.flat, chosen, strict=False):
         v, unit = _scaled(results, name)
         v = v[np.isfinite(v)]
         if by_magnitude(name):
             v = np.abs(v)
-        ax.hist(v, bins=min(50, max(5, int(np.sqrt(v.size)))), color="C0")
+        counts, _, _ = ax.hist(v, bins=min(50, max(5, int(np.sqrt(v.size)))), color="C0")
         ax.ticklabel_format(axis="x", useOffset=False)
+        # at most five intervals: six-digit values (0.2075 mrad) ran into each other
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
+        # whole cases on the count axis, and room above the bars for the limit's note
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_ylim(0, HEADROOM * max(1.0, float(np.max(counts, initial=0.0))))
         shown = shown_name(name)
         ax.set_xlabel(f"{shown} [{unit}]" if unit else shown)
         ax.set_ylabel("cases")
         meaning = described.get(name, "")
         if by_magnitude(name):
             meaning = meaning.replace("signed peak", "magnitude of the peak")
-        ax.set_title(meaning, fontsize=8)
+        ax.set_title(meaning, fontsize=9)
         _mark_limit(ax, results, name, limits)
     for ax in list(axes.flat)[len(chosen) :]:
         ax.set_visible(False)
@@ -300,7 +314,12 @@ def plot_stable_region(results: SweepResults, x: str, y: str | None = None) -> F
         ax.set_ylabel(_label(results, y))
         ax.legend(loc="best", fontsize=8)
     ax.set_xlabel(_label(results, x))
-    ax.set_title("Stable region: cases that did not fail")
+    # it draws the failed cases too, by kind: the title said "cases that did not fail"
+    over = x if y is None else f"{x} and {y}"
+    what = "fraction of cases ok" if y is None else "cases ok and failed"
+    ax.set_title(
+        f"Stable region: {what} over {over} ({int(np.sum(ok))} of {ok.size} ok)", fontsize=10
+    )
     ax.grid(True, alpha=0.3)
     return fig
 
@@ -352,7 +371,7 @@ def plot_zero_power(results: SweepResults, x: str, y: str, params=None) -> Figur
     ys, _ = _scaled(results, y)
     held = results.array("offset_limited") > 0.5
     power = results.array("power.holding")
-    fig = Figure(figsize=(14, 4.5), layout="constrained")
+    fig = Figure(figsize=(9.5, 3.6), layout="constrained")
     ax_r, ax_g, ax_z = fig.subplots(1, 3, sharex=True, sharey=True)
     free = zp & ok & ~held
     ax_r.scatter(xs[free], ys[free], s=30, color="C2", label=f"no current ({int(free.sum())})")
@@ -362,14 +381,18 @@ def plot_zero_power(results: SweepResults, x: str, y: str, params=None) -> Figur
     ax_r.scatter(xs[bad], ys[bad], s=30, marker="x", color="r", label=f"failed ({int(bad.sum())})")
     if params is not None:
         _draw_static_limit(ax_r, results, x, y, params)
-    ax_r.legend(loc="best", fontsize=8)
-    ax_r.set_title("zero-power: how the load is held")
+    # below the panels, as the figure's legend: in the panel it covered the points
+    fig.legend(*ax_r.get_legend_handles_labels(), loc="outside lower center", ncols=3,
+               fontsize=8)  # fmt: skip
+    ax_r.set_title("zero-power: how the load is held", fontsize=10)
     vmax = float(np.nanmax(power)) if np.any(np.isfinite(power)) else 1.0
     for ax, sel, title in ((ax_g, ~zp, "gap integral"), (ax_z, zp, "zero-power")):
-        _power_map(fig, ax, results, xs[sel], ys[sel], power[sel], x, y, vmax)
+        shown = _power_map(ax, results, xs[sel], ys[sel], power[sel], x, y, vmax)
         bad = sel & ~ok
         ax.scatter(xs[bad], ys[bad], marker="x", color="r", s=20)
-        ax.set_title(f"holding power, {title} [W]")
+        ax.set_title(f"holding power, {title}", fontsize=10)
+    # one colour bar for both maps: they share the scale 0 … vmax
+    fig.colorbar(shown, ax=[ax_g, ax_z], label="holding power [W]")
     for ax in (ax_r, ax_g, ax_z):
         ax.set_xlabel(_label(results, x))
         ax.grid(True, alpha=0.3)
@@ -377,16 +400,14 @@ def plot_zero_power(results: SweepResults, x: str, y: str, params=None) -> Figur
     return fig
 
 
-def _power_map(fig, ax, results, xs, ys, values, x, y, vmax) -> None:
-    """Heat map (grids) or scatter of ``values`` on one colour scale, 0 … ``vmax``."""
+def _power_map(ax, results, xs, ys, values, x, y, vmax):
+    """Heat map (grids) or scatter of ``values`` on one colour scale, 0 … ``vmax``; returns
+    what it drew, for the colour bar."""
     scale = {"cmap": "magma", "vmin": 0.0, "vmax": max(vmax, 1e-12)}
     if x in results.grid_keys and y in results.grid_keys and xs.size:
         ux, uy, grid = _cell_grid(xs, ys, values, np.max)
-        mesh = ax.pcolormesh(_edges(ux), _edges(uy), grid, shading="flat", **scale)
-        fig.colorbar(mesh, ax=ax, label="W")
-    else:
-        sc = ax.scatter(xs, ys, c=values, s=16, **scale)
-        fig.colorbar(sc, ax=ax, label="W")
+        return ax.pcolormesh(_edges(ux), _edges(uy), grid, shading="flat", **scale)
+    return ax.scatter(xs, ys, c=values, s=16, **scale)
 
 
 def _draw_static_limit(ax, results: SweepResults, x: str, y: str, params) -> None:
