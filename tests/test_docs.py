@@ -41,6 +41,8 @@ def test_configuration_reference_lists_every_key_with_default_and_unit(gen):
             assert f"* - ``{key}``" in text, f"{section}.{key} missing"
     assert "* - ``pole_area``\n     - ``float``\n     - ``0.001``\n     - m²" in text
     assert "- > 0, ≤ 2" in text  # remanence: gt=0, le=2.0
+    # the unit, not the range after it (was "1e-9, 0.05" with the meaning cut before it)
+    assert "``0.0005``\n     - m\n     - ≥ 1e-09, ≤ 0.05\n     - Bryson: allowed gap" in text
 
 
 def test_cli_reference_lists_every_command_and_option(gen):

@@ -28,16 +28,11 @@ from docutils.statemachine import StringList
 from sphinx.util.docutils import SphinxDirective
 from sphinx.util.nodes import nested_parse_with_titles
 
-_UNIT_RE = re.compile(r"\s*\[([^\[\]]*)\]")
-
 
 def _unit_and_text(description: str | None) -> tuple[str, str]:
-    description = description or ""
-    matches = list(_UNIT_RE.finditer(description))
-    if not matches:
-        return "", description
-    m = matches[-1]
-    return m.group(1), (description[: m.start()] + description[m.end() :]).strip()
+    from magguide.conventions import strip_unit, unit_of
+
+    return unit_of(description), strip_unit(description)
 
 
 def _literal(value: Any) -> str:
@@ -321,8 +316,8 @@ def scenario_metric_lines() -> list[str]:
     """Measured peaks, settling times and limits of every built-in scenario under both
     controllers (simulated when the documentation is built)."""
     import magguide
-    from magguide.sim.scenarios import builtin_scenarios
     from magguide.model.topology import COORDINATE_UNITS, COORDINATES
+    from magguide.sim.scenarios import builtin_scenarios
 
     lines: list[str] = []
     for name in sorted(builtin_scenarios()):

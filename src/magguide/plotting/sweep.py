@@ -8,13 +8,13 @@ quantities in their SI unit.
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from ..conventions import unit_of
 from ..sweep.report import SweepResults, failure_kind
 
 _SCALE = {"m": (1e3, "mm"), "rad": (1e3, "mrad")}
@@ -37,10 +37,7 @@ def _key_unit(key: str) -> str:
         return "m"
     section, _, field = key.partition(".")
     model = Params.model_fields[section].annotation
-    desc = model.model_fields[field].description or ""  # type: ignore[union-attr]
-    # the last [...] without a comma: not the range after the unit ("[m], in [0, 1e-3]")
-    units = [u for u in re.findall(r"\[([^\[\]]*)\]", desc) if "," not in u]
-    return units[-1] if units else ""
+    return unit_of(model.model_fields[field].description)  # type: ignore[union-attr]
 
 
 def _label(results: SweepResults, name: str) -> str:

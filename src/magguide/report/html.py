@@ -18,7 +18,6 @@ from __future__ import annotations
 import base64
 import io
 import math
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from html import escape
@@ -27,54 +26,16 @@ from typing import Any, Literal
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..conventions import strip_unit, unit_of  # noqa: F401  (re-exported: the report's)
+
 FigureFormat = Literal["png", "svg"]
 
 _DIGITS = 4
-_UNIT_RE = re.compile(r"\s*\[([^\[\]]*)\]")
 
 
 def esc(text: Any) -> str:
     """HTML-escape ``str(text)``, quotes included."""
     return escape(str(text), quote=True)
-
-
-def _unit_match(description: str | None) -> re.Match | None:
-    """The ``[...]`` that holds the unit: the last one without a comma, so that a range
-    after it (``in [1e-9, 0.05]``) or a list (``[re, im]``) is not taken for it."""
-    matches = [m for m in _UNIT_RE.finditer(description or "") if "," not in m.group(1)]
-    return matches[-1] if matches else None
-
-
-def unit_of(description: str | None) -> str:
-    """The unit in a parameter description's last ``[...]`` that is not a range, or ``""``.
-
-    Examples
-    --------
-    >>> unit_of("working air gap δ0 [m], in (0, 50 mm)")
-    'm'
-    >>> unit_of("coil resistance R [Ω]")
-    'Ω'
-    >>> unit_of("Bryson: allowed gap deviation [m], in [1e-9, 0.05]")
-    'm'
-    """
-    m = _unit_match(description)
-    return m.group(1) if m else ""
-
-
-def strip_unit(description: str | None) -> str:
-    """``description`` without its ``[unit]`` (see :func:`unit_of`).
-
-    Examples
-    --------
-    >>> strip_unit("working air gap δ0 [m], in (0, 50 mm)")
-    'working air gap δ0, in (0, 50 mm)'
-    >>> strip_unit("Bryson: allowed gap deviation [m], in [1e-9, 0.05]")
-    'Bryson: allowed gap deviation, in [1e-9, 0.05]'
-    """
-    m = _unit_match(description)
-    if m is None:
-        return description or ""
-    return (description[: m.start()] + description[m.end() :]).strip()
 
 
 def fmt_number(value: Any, digits: int = _DIGITS) -> str:
