@@ -417,21 +417,31 @@ def test_class13_scheduler_without_host_and_port_is_refused_at_once(cli, tmp_pat
 
 
 @pytest.mark.parametrize(
-    ("section", "text", "expect"),
+    ("section", "text", "expect", "touchdown"),
     [
-        ("[controller]", 'zero_power = "no"', "controller.zero_power = 'no': must be true or"),
-        ("[rails]", 'enforce_tolerance = "off"', "rails.enforce_tolerance = 'off'"),
-        ("[controller.comfort]", 'feedforward = "yes"', "controller.comfort.feedforward"),
+        ("[controller]", 'zero_power = "no"', "controller.zero_power = 'no': must be true or",
+         '"no"'),
+        ("[rails]", 'enforce_tolerance = "off"', "rails.enforce_tolerance = 'off'", '"no"'),
+        ("[controller.comfort]", 'feedforward = "yes"', "controller.comfort.feedforward", '"no"'),
+        ("[controller]", "zero_power = 1", "controller.zero_power = 1: must be true or false",
+         "0"),
+        ("[rails]", "enforce_tolerance = 0", "rails.enforce_tolerance = 0: must be true or", "0"),
+        ("[controller.comfort]", "feedforward = 1.0", "controller.comfort.feedforward = 1.0",
+         "0"),
     ],
-)
-def test_class13_a_string_is_not_a_boolean(cli, tmp_path, section, text, expect):
-    # pydantic read "no", "off" as false and "yes" as true: a quoted word was a setting
+)  # fmt: skip
+def test_class13_a_string_or_a_number_is_not_a_boolean(
+    cli, tmp_path, section, text, expect, touchdown
+):
+    # pydantic read "no", "off" and 0 as false, "yes" and 1 as true: a quoted word or a
+    # number was a setting
     cfg = tmp_path / "c.toml"
     cfg.write_text(f"{section}\n{text}\n")
     refused(cli, "params", "--config", cfg, expect=expect)
     spec = tmp_path / "s.toml"
-    spec.write_text('[sweep]\n[sweep.failure]\ntouchdown = "no"\n')
-    refused(cli, "sweep", spec, "--out", tmp_path / "o", expect="failure.touchdown = 'no'")
+    spec.write_text(f"[sweep]\n[sweep.failure]\ntouchdown = {touchdown}\n")
+    refused(cli, "sweep", spec, "--out", tmp_path / "o", expect=f"failure.touchdown = {touchdown}"
+            .replace('"', "'"))  # fmt: skip
     assert not (tmp_path / "o").exists()
     cfg.write_text(f"{section}\n{text.split('=')[0]}= true\n")  # a TOML boolean is taken
     assert cli("params", "--config", cfg)[0] == 0
@@ -449,25 +459,6 @@ def test_class13_report_under_a_file_is_refused_before_the_run(cli, tmp_path, mo
     f.write_text("mine\n")
     refused(cli, "report", "wall-impact", "--output", f / "r.html", expect="is a file, not a")
     assert f.read_text() == "mine\n"
-
-
-@pytest.mark.parametrize(
-    ("section", "text", "expect"),
-    [
-        ("[controller]", "zero_power = 1", "controller.zero_power = 1: must be true or false"),
-        ("[rails]", "enforce_tolerance = 0", "rails.enforce_tolerance = 0: must be true or"),
-        ("[controller.comfort]", "feedforward = 1.0", "controller.comfort.feedforward = 1.0"),
-    ],
-)
-def test_class13_a_number_is_not_a_boolean(cli, tmp_path, section, text, expect):
-    # pydantic read 1 and 0.0 as booleans: a number was a setting
-    cfg = tmp_path / "c.toml"
-    cfg.write_text(f"{section}\n{text}\n")
-    refused(cli, "params", "--config", cfg, expect=expect)
-    spec = tmp_path / "s.toml"
-    spec.write_text("[sweep]\n[sweep.failure]\ntouchdown = 0\n")
-    refused(cli, "sweep", spec, "--out", tmp_path / "o", expect="failure.touchdown = 0")
-    assert not (tmp_path / "o").exists()
 
 
 def test_class13_a_swept_boolean_reaches_the_parameters_as_a_boolean():

@@ -116,14 +116,24 @@ def test_every_parameter_appears_with_its_unit(model_report):
             assert unit, f"{section}.{key} has no unit in its description"
 
 
-def test_changed_parameters_are_marked(tmp_path):
+def _param_row(html: str, key: str) -> str:
+    """The parameter table's row of ``key`` (there must be one)."""
+    row = re.search(rf"<tr><td><code>{re.escape(key)}</code>.*?</tr>", html)
+    assert row is not None, f"no row for {key}"
+    return row.group(0)
+
+
+def _report_with(tmp_path, toml: str) -> str:
     cfg = tmp_path / "c.toml"
-    cfg.write_text("[car]\nmass = 1234.0\n")
-    html = build_report(params=cfg, generated=FIXED)
-    row = re.search(r"<tr><td><code>car\.mass</code>.*?</tr>", html).group(0)
+    cfg.write_text(toml)
+    return build_report(params=cfg, generated=FIXED)
+
+
+def test_changed_parameters_are_marked(tmp_path):
+    html = _report_with(tmp_path, "[car]\nmass = 1234.0\n")
+    row = _param_row(html, "car.mass")
     assert "1234" in row and "changed" in row
-    row = re.search(r"<tr><td><code>coil\.turns</code>.*?</tr>", html).group(0)
-    assert "changed" not in row
+    assert "changed" not in _param_row(html, "coil.turns")
 
 
 def test_nested_parameter_tables_get_a_row_per_key(model_report, tmp_path):
@@ -135,15 +145,11 @@ def test_nested_parameter_tables_get_a_row_per_key(model_report, tmp_path):
     assert "{&#x27;" not in model_report  # no dict written out as a value
     for key, unit in (("controller.comfort.weight", "-"), ("controller.comfort.speed", "m/s"),
                       ("sensors.accelerometers.bandwidth", "Hz")):  # fmt: skip
-        row = re.search(rf"<tr><td><code>{re.escape(key)}</code>.*?</tr>", model_report)
-        assert row is not None and f"<td>{unit}</td>" in row.group(0), key
-    cfg = tmp_path / "c.toml"
-    cfg.write_text("[controller.comfort]\nweight = 20.0\n")
-    html = build_report(params=cfg, generated=FIXED)
-    row = re.search(r"<tr><td><code>controller\.comfort\.weight</code>.*?</tr>", html).group(0)
+        assert f"<td>{unit}</td>" in _param_row(model_report, key), key
+    html = _report_with(tmp_path, "[controller.comfort]\nweight = 20.0\n")
+    row = _param_row(html, "controller.comfort.weight")
     assert ">20<" in row and "changed" in row
-    row = re.search(r"<tr><td><code>controller\.comfort\.speed</code>.*?</tr>", html).group(0)
-    assert "changed" not in row
+    assert "changed" not in _param_row(html, "controller.comfort.speed")
 
 
 def test_linearisation_values_are_the_models(model_report):
