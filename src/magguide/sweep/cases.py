@@ -70,7 +70,7 @@ class Case:
     index: int
     values: Mapping[str, float] = field(default_factory=dict)
 
-    def param_overrides(self) -> dict[str, dict[str, float]]:
+    def param_overrides(self) -> dict[str, dict[str, float | bool]]:
         """Nested ``{section: {key: value}}`` overrides of the parameter keys (a boolean
         key's grid value 0.0 or 1.0 as ``False`` or ``True``)."""
         out: dict[str, dict[str, float | bool]] = {}
