@@ -52,8 +52,8 @@ quarter more right-hand sides) and to 0.5 µm through saturation and touchdown. 
 ``simulation.integrator = "heun"`` (:attr:`~magguide.sim.layout.StepGrid.stages` 2) it takes
 Heun's second-order step instead, stages at the start and the end: a quarter less time a
 step, 1.2e-8 m in the gaps on the wall impact. Outputs are decimated; events (touchdown,
-saturation) and extremes are tracked at every step. Divergence (a gap ≤ 0 or a non-finite state) stops the run with a status instead of
-writing NaN.
+saturation) and extremes are tracked at every step. Divergence (a gap ≤ 0 or a non-finite
+state) stops the run with a status instead of writing NaN.
 """
 
 from __future__ import annotations
