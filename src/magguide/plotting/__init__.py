@@ -12,6 +12,11 @@ matplotlib.use("Agg")
 from matplotlib.figure import Figure  # noqa: E402  (after the backend is chosen)
 
 
+def minus(text: str) -> str:
+    """``text`` with its hyphens as typographic minus signs, as matplotlib's axes write them."""
+    return text.replace("-", "−")
+
+
 def save_figure(fig: Figure, path: str | Path) -> Path:
     """Save ``fig`` to ``path`` (suffix picks the format), creating the folder."""
     path = Path(path)

@@ -8,6 +8,7 @@ from matplotlib.lines import Line2D
 
 from ..control.analysis import frequency_response
 from ..control.design import Design
+from . import minus
 
 _LABELS = {"x": "x", "y": "y", "alpha": "α", "beta": "β", "gamma": "γ", "phi": "φ"}
 
@@ -79,7 +80,7 @@ def plot_poles(design: Design) -> Figure:
         off += [(p, "tab:red") for p in ol[np.abs(ol) > edge] if p.imag >= 0]
         for k, (p, color) in enumerate(sorted(off, key=lambda v: v[0].real, reverse=True)):
             ax.annotate(
-                (f"◄ {p.real:.4g}" + (f"±{p.imag:.3g}j" if p.imag else "")).replace("-", "−"),
+                minus(f"◄ {p.real:.4g}" + (f"±{p.imag:.3g}j" if p.imag else "")),
                 (x_left, 0.0),
                 xytext=(4, 8 + 12 * k),
                 textcoords="offset points",
@@ -353,7 +354,7 @@ def plot_nyquist(design: Design, n_points: int = 2000) -> Figure:
         # ticks at the true values of L on the axes: beyond |L| = 2 the plot's own
         # coordinates are compressed radii and would read as wrong values
         ticks = [_compress_radius(abs(v)) * np.sign(v) for v in NYQUIST_TICKS]
-        labels = [f"{v:g}".replace("-", "−") for v in NYQUIST_TICKS]
+        labels = [minus(f"{v:g}") for v in NYQUIST_TICKS]
         ax.set_xticks(ticks, labels, fontsize=8)
         ax.set_yticks(ticks, labels, fontsize=8)
         ax.set_xlabel("Re L")
@@ -418,8 +419,8 @@ def plot_sensitivity(design: Design, n_points: int = 600) -> Figure:
         db = 20 * np.log10(np.abs(S))
         k = int(np.argmax(db))
         ms = 1.0 / cd.margins.stability_margin
-        ms_db = 20 * np.log10(ms) + 0.0  # + 0.0: no "−0.00 dB"
-        ms_db = 0.0 if abs(ms_db) < 0.005 else ms_db
+        ms_db = 20 * np.log10(ms)
+        ms_db = 0.0 if abs(ms_db) < 0.005 else ms_db  # no "−0.00 dB"
         # a continuous loop's |S| still rises at the plot's end: its peak is approached
         # as ω → ∞, not reached at the last frequency drawn
         at = ("as ω → ∞" if design.sample_rate is None and k == w.size - 1

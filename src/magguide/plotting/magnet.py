@@ -7,7 +7,10 @@ from matplotlib.figure import Figure
 
 from ..model.magnet import HybridMagnet
 from ..params import Params, default_params
-from . import save_figure  # noqa: F401  (re-exported: its old home)
+from . import (
+    minus,
+    save_figure,  # noqa: F401  (re-exported: its old home)
+)
 
 
 def plot_force_characteristic(
@@ -56,4 +59,4 @@ def plot_force_characteristic(
 def _signed(value: float) -> str:
     """``+1250``, ``0``, ``−2500``: a typographic minus, as on the axes, and no sign on 0."""
     text = f"{value:+.0f}"
-    return "0" if text in ("+0", "-0") else text.replace("-", "−")
+    return "0" if text in ("+0", "-0") else minus(text)
