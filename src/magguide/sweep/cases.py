@@ -34,7 +34,7 @@ from ..errors import ConfigError, DesignError, MagGuideError, SimulationError
 from ..params import Params
 from .metrics import METRICS, Metric  # noqa: F401  (re-exported)
 from .sampling import case_values
-from .spec import RAIL_KEYS, SWEEP_KEYS, SweepSpec, is_bool_key
+from .spec import RAIL_KEYS, SWEEP_KEYS, SweepSpec, key_value
 from .store import Column
 
 COORDINATE_NAMES = COORDINATES
@@ -78,7 +78,7 @@ class Case:
             if key in SWEEP_KEYS:
                 continue
             section, _, name = key.partition(".")
-            out.setdefault(section, {})[name] = bool(value) if is_bool_key(key) else value
+            out.setdefault(section, {})[name] = key_value(key, value)
         return out
 
     def params(self, base: Params) -> Params:

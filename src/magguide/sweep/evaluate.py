@@ -50,7 +50,7 @@ from ..model.topology import default_topology
 from ..params import Params, load_params
 from ..validation import check_car_point, check_run_memory
 from .cases import COORDINATE_NAMES, Case, CaseFailure
-from .spec import LOAD_KEYS, RAIL_FACES, RAIL_KEYS, SweepSpec, is_bool_key
+from .spec import LOAD_KEYS, RAIL_FACES, RAIL_KEYS, SweepSpec, key_value
 
 ZERO_POWER_SETTLE = 1.0
 """Simulated settling [s] of a zero-power law's case on shifted rails (its steady state
@@ -475,7 +475,7 @@ def fixed_designs(spec: SweepSpec, base: Params) -> dict[tuple, StateFeedback]:
     for combo in itertools.product(*(spec.vary[k].points for k in keys)) if keys else ():
         over: dict[str, Any] = {}
         for k, v in zip(keys, combo, strict=True):
-            over[k.partition(".")[2]] = bool(v) if is_bool_key(k) else float(v)
+            over[k.partition(".")[2]] = key_value(k, v)
         try:
             p = base.with_overrides({"controller": over})
         except ConfigError as exc:

@@ -493,6 +493,12 @@ def is_bool_key(key: str) -> bool:
     return _key_annotation(key) is bool
 
 
+def key_value(key: str, value: float) -> float | bool:
+    """A varied value as the parameter ``key`` takes it: a boolean key's grid value 0.0 or
+    1.0 as ``False`` or ``True`` (the parameters refuse numbers there), else the number."""
+    return bool(value) if is_bool_key(key) else float(value)
+
+
 def _parse_dimension(key: str, dim: Any) -> Any:
     if isinstance(dim, BaseModel):
         return dim
